@@ -1,0 +1,14 @@
+//! Pure math of the plants this toolkit controls: the control-affine model trait, the 2-DOF
+//! helicopter, reference trajectories, and an embedded Dormand–Prince 5(4) integrator.
+//!
+//! Nothing here knows about FMI: the FMU crates bind these types to the FMI runtime.
+
+pub mod helicopter;
+pub mod integrator;
+pub mod model;
+pub mod reference;
+
+pub use helicopter::{Helicopter, HelicopterParams};
+pub use integrator::{DormandPrince, IntegratorError, IntegratorSettings, StepStats};
+pub use model::ControlAffine;
+pub use reference::{Reference, SinusoidalReference};

@@ -1,0 +1,1 @@
+//! Importer (master side). Work in progress.

@@ -1,0 +1,15 @@
+//! FMI 2.0 co-simulation in Rust.
+//!
+//! - [`ffi`]: the C ABI types of the standard, shared by both sides.
+//! - [`model_description`]: `modelDescription.xml` as typed structures, written by the slave side
+//!   and read by the importer.
+//! - [`slave`]: the runtime both of our FMUs are built on: a variable table, the FMI state
+//!   machine, value-reference dispatch, logging, the panic guard, FMU state save/restore, and the
+//!   [`export_fmu!`] macro that emits every `fmi2*` C symbol.
+//! - [`import`]: the master side: open a `.fmu`, parse its description, load its binary and drive
+//!   instances through a safe API.
+
+pub mod ffi;
+pub mod import;
+pub mod model_description;
+pub mod slave;

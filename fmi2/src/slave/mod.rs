@@ -1,0 +1,1 @@
+//! Slave runtime. Work in progress.
