@@ -1,0 +1,474 @@
+//! One FMU instance: the state machine around a [`Model`], in Rust types. The C ABI layer
+//! ([`super::abi`]) converts pointers to slices and calls these methods; nothing here is unsafe.
+
+use super::describe::ModelMeta;
+use super::fmu_state::{self, STATE_TAG, SavedState};
+use super::logger::{Context, Experiment, Logger, Severity};
+use super::state::{Call, InstanceState};
+use super::variable::{Access, SetPhase, Variable};
+use super::{Model, ModelError};
+use crate::model_description::BaseType;
+use std::ffi::CString;
+use std::path::PathBuf;
+
+/// Marks a live instance allocation, to catch foreign or freed pointers early.
+pub const INSTANCE_TAG: u64 = 0x464d_4932_5253_494e;
+
+/// How a call failed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Failure {
+    /// `fmi2Discard`, `fmi2Error` or `fmi2Fatal`.
+    pub severity: Severity,
+    /// What went wrong.
+    pub message: String,
+    /// `true`: the call was refused and changed nothing (wrong state, bad argument); `false`:
+    /// the model failed and the instance changes state accordingly.
+    pub rejected: bool,
+}
+
+impl Failure {
+    /// A refused call: `fmi2Error`, nothing changed.
+    pub fn reject(message: impl Into<String>) -> Self {
+        Failure {
+            severity: Severity::Error,
+            message: message.into(),
+            rejected: true,
+        }
+    }
+}
+
+impl From<ModelError> for Failure {
+    fn from(e: ModelError) -> Self {
+        Failure {
+            severity: e.severity,
+            message: e.message,
+            rejected: false,
+        }
+    }
+}
+
+/// The outcome of a call: the worst severity of what it logged, or a failure.
+pub type CallResult = Result<Severity, Failure>;
+
+/// Relative tolerance when comparing the master's communication point with the FMU's time
+/// (masters compute `k*h` or accumulate `t += h`; both drift by rounding only).
+const TIME_TOLERANCE: f64 = 1e-9;
+
+/// An FMU instance.
+pub struct Instance<M: Model> {
+    tag: u64,
+    meta: &'static ModelMeta<M>,
+    logger: Logger,
+    state: InstanceState,
+    time: f64,
+    experiment: Experiment,
+    resources: Option<PathBuf>,
+    model: M,
+    strings: Vec<CString>,
+}
+
+impl<M: Model> Instance<M> {
+    /// A new instance holding the model's start values, in state Instantiated.
+    pub fn new(meta: &'static ModelMeta<M>, logger: Logger, resources: Option<PathBuf>) -> Self {
+        Instance {
+            tag: INSTANCE_TAG,
+            meta,
+            model: M::new(resources.as_deref()),
+            logger,
+            state: InstanceState::Instantiated,
+            time: 0.0,
+            experiment: Experiment::default(),
+            resources,
+            strings: Vec::new(),
+        }
+    }
+
+    /// Whether this allocation still carries the live-instance tag.
+    pub fn is_live(&self) -> bool {
+        self.tag == INSTANCE_TAG
+    }
+
+    /// Clear the tag before the allocation is freed.
+    pub fn retire(&mut self) {
+        self.tag = 0;
+    }
+
+    /// The logger (for the ABI layer's trace and failure messages).
+    pub fn logger(&self) -> &Logger {
+        &self.logger
+    }
+
+    /// The logger, mutably (for `fmi2SetDebugLogging`).
+    pub fn logger_mut(&mut self) -> &mut Logger {
+        &mut self.logger
+    }
+
+    /// The current state.
+    pub fn state(&self) -> InstanceState {
+        self.state
+    }
+
+    /// The FMU's current time.
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// The model (read-only, e.g. for tests).
+    pub fn model(&self) -> &M {
+        &self.model
+    }
+
+    /// Move to the state a failure implies (refused calls change nothing).
+    pub fn apply_failure(&mut self, f: &Failure, call: Call) {
+        if f.rejected {
+            return;
+        }
+        self.state = match f.severity {
+            Severity::Fatal => InstanceState::Fatal,
+            Severity::Error => InstanceState::Error,
+            Severity::Discard if call == Call::DoStep => InstanceState::StepFailed,
+            Severity::Discard => InstanceState::Error,
+            Severity::Ok | Severity::Warning => self.state,
+        };
+    }
+
+    /// Enter the Fatal state (after a caught panic).
+    pub fn set_fatal(&mut self) {
+        self.state = InstanceState::Fatal;
+    }
+
+    /// Refuse `call` unless the state table allows it.
+    pub fn check(&self, call: Call, function: &str) -> Result<(), Failure> {
+        if self.state.allows(call) {
+            Ok(())
+        } else {
+            Err(Failure::reject(format!(
+                "{function} is not allowed in state {}",
+                self.state
+            )))
+        }
+    }
+
+    fn run_model<R>(
+        &mut self,
+        f: impl FnOnce(&mut M, &Context) -> Result<R, ModelError>,
+    ) -> Result<(R, Severity), Failure> {
+        let ctx = Context::new(
+            &self.logger,
+            self.time,
+            self.experiment,
+            self.resources.as_ref(),
+        );
+        let r = f(&mut self.model, &ctx)?;
+        Ok((r, ctx.worst()))
+    }
+
+    /// `fmi2SetupExperiment`.
+    pub fn setup_experiment(
+        &mut self,
+        tolerance: Option<f64>,
+        start_time: f64,
+        stop_time: Option<f64>,
+    ) -> CallResult {
+        self.check(Call::SetupExperiment, "fmi2SetupExperiment")?;
+        if !start_time.is_finite() {
+            return Err(Failure::reject(format!(
+                "fmi2SetupExperiment: startTime = {start_time} is not finite"
+            )));
+        }
+        if let Some(stop) = stop_time
+            && (stop.is_nan() || stop < start_time)
+        {
+            return Err(Failure::reject(format!(
+                "fmi2SetupExperiment: stopTime = {stop} is before startTime = {start_time}"
+            )));
+        }
+        self.experiment = Experiment {
+            tolerance,
+            start_time,
+            stop_time,
+        };
+        self.time = start_time;
+        Ok(Severity::Ok)
+    }
+
+    /// `fmi2EnterInitializationMode`.
+    pub fn enter_initialization_mode(&mut self) -> CallResult {
+        self.check(Call::EnterInitializationMode, "fmi2EnterInitializationMode")?;
+        let ((), worst) = self.run_model(|m, ctx| m.enter_initialization_mode(ctx))?;
+        self.state = InstanceState::InitializationMode;
+        Ok(worst)
+    }
+
+    /// `fmi2ExitInitializationMode`.
+    pub fn exit_initialization_mode(&mut self) -> CallResult {
+        self.check(Call::ExitInitializationMode, "fmi2ExitInitializationMode")?;
+        let ((), worst) = self.run_model(|m, ctx| m.exit_initialization_mode(ctx))?;
+        self.state = InstanceState::StepComplete;
+        self.logger.log_in(
+            Severity::Ok,
+            "logEvents",
+            &format!("initialized at t = {}", self.time),
+        );
+        Ok(worst)
+    }
+
+    /// `fmi2Terminate`.
+    pub fn terminate(&mut self) -> CallResult {
+        self.check(Call::Terminate, "fmi2Terminate")?;
+        let ((), worst) = self.run_model(|m, ctx| m.terminate(ctx))?;
+        self.state = InstanceState::Terminated;
+        Ok(worst)
+    }
+
+    /// `fmi2Reset`: back to Instantiated with the start values (allowed in every state).
+    pub fn reset(&mut self) -> CallResult {
+        self.model = M::new(self.resources.as_deref());
+        self.state = InstanceState::Instantiated;
+        self.time = 0.0;
+        self.experiment = Experiment::default();
+        self.logger.log_in(Severity::Ok, "logEvents", "reset");
+        Ok(Severity::Ok)
+    }
+
+    fn variable(&self, vr: u32, ty: BaseType, function: &str) -> Result<&Variable<M>, Failure> {
+        let v = self.meta.variables.get(vr as usize).ok_or_else(|| {
+            Failure::reject(format!("{function}: unknown value reference {vr}"))
+        })?;
+        if v.access.base_type() != ty {
+            return Err(Failure::reject(format!(
+                "{function}: value reference {vr} is {} of type {:?}, not {ty:?}",
+                v.name,
+                v.access.base_type()
+            )));
+        }
+        Ok(v)
+    }
+
+    fn prepare_get(&mut self, function: &str, n_vr: usize, n_values: usize) -> CallResult {
+        self.check(Call::Get, function)?;
+        if n_vr != n_values {
+            return Err(Failure::reject(format!(
+                "{function}: {n_vr} value references but room for {n_values} values"
+            )));
+        }
+        if matches!(
+            self.state,
+            InstanceState::InitializationMode | InstanceState::StepComplete
+        ) {
+            let ((), worst) = self.run_model(|m, ctx| m.update_outputs(ctx))?;
+            return Ok(worst);
+        }
+        Ok(Severity::Ok)
+    }
+
+    /// `fmi2GetReal`.
+    pub fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> CallResult {
+        let worst = self.prepare_get("fmi2GetReal", vrs.len(), values.len())?;
+        for (vr, out) in vrs.iter().zip(values.iter_mut()) {
+            match self.variable(*vr, BaseType::Real, "fmi2GetReal")?.access {
+                Access::Real(get, _) => *out = get(&self.model),
+                _ => unreachable!("type checked by variable()"),
+            }
+        }
+        Ok(worst)
+    }
+
+    /// `fmi2GetInteger`.
+    pub fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> CallResult {
+        let worst = self.prepare_get("fmi2GetInteger", vrs.len(), values.len())?;
+        for (vr, out) in vrs.iter().zip(values.iter_mut()) {
+            match self.variable(*vr, BaseType::Integer, "fmi2GetInteger")?.access {
+                Access::Integer(get, _) => *out = get(&self.model),
+                _ => unreachable!("type checked by variable()"),
+            }
+        }
+        Ok(worst)
+    }
+
+    /// `fmi2GetBoolean`.
+    pub fn get_boolean(&mut self, vrs: &[u32], values: &mut [bool]) -> CallResult {
+        let worst = self.prepare_get("fmi2GetBoolean", vrs.len(), values.len())?;
+        for (vr, out) in vrs.iter().zip(values.iter_mut()) {
+            match self.variable(*vr, BaseType::Boolean, "fmi2GetBoolean")?.access {
+                Access::Boolean(get, _) => *out = get(&self.model),
+                _ => unreachable!("type checked by variable()"),
+            }
+        }
+        Ok(worst)
+    }
+
+    /// `fmi2GetString`: the returned strings stay valid until the next `fmi2GetString`.
+    pub fn get_string(&mut self, vrs: &[u32]) -> Result<(Severity, &[CString]), Failure> {
+        let worst = self.prepare_get("fmi2GetString", vrs.len(), vrs.len())?;
+        let mut strings = Vec::with_capacity(vrs.len());
+        for vr in vrs {
+            match self.variable(*vr, BaseType::String, "fmi2GetString")?.access {
+                Access::String(get, _) => {
+                    strings.push(super::logger::to_cstring(&get(&self.model)))
+                }
+                _ => unreachable!("type checked by variable()"),
+            }
+        }
+        self.strings = strings;
+        Ok((worst, &self.strings))
+    }
+
+    fn set_phase(&self) -> SetPhase {
+        match self.state {
+            InstanceState::Instantiated => SetPhase::Instantiated,
+            InstanceState::InitializationMode => SetPhase::Initialization,
+            _ => SetPhase::Stepping,
+        }
+    }
+
+    /// Check every value reference before setting any, so a refused call changes nothing.
+    fn check_settable(
+        &self,
+        function: &str,
+        vrs: &[u32],
+        n_values: usize,
+        ty: BaseType,
+    ) -> Result<(), Failure> {
+        self.check(Call::Set, function)?;
+        if vrs.len() != n_values {
+            return Err(Failure::reject(format!(
+                "{function}: {} value references but {n_values} values",
+                vrs.len()
+            )));
+        }
+        let phase = self.set_phase();
+        for vr in vrs {
+            let v = self.variable(*vr, ty, function)?;
+            if !v.settable(phase) {
+                return Err(Failure::reject(format!(
+                    "{function}: {} ({:?} {:?}) may not be set in state {}",
+                    v.name, v.causality, v.variability, self.state
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// `fmi2SetReal`. A non-finite value is stored (the model reports it when it uses it) and
+    /// logged as a warning.
+    pub fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> CallResult {
+        self.check_settable("fmi2SetReal", vrs, values.len(), BaseType::Real)?;
+        let mut worst = Severity::Ok;
+        for (vr, value) in vrs.iter().zip(values) {
+            let v = &self.meta.variables[*vr as usize];
+            if !value.is_finite() {
+                worst = Severity::Warning;
+                self.logger.log(
+                    Severity::Warning,
+                    &format!("fmi2SetReal: {} = {value} is not finite", v.name),
+                );
+            }
+            if let Access::Real(_, Some(set)) = v.access {
+                set(&mut self.model, *value);
+            }
+        }
+        Ok(worst)
+    }
+
+    /// `fmi2SetInteger`.
+    pub fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> CallResult {
+        self.check_settable("fmi2SetInteger", vrs, values.len(), BaseType::Integer)?;
+        for (vr, value) in vrs.iter().zip(values) {
+            if let Access::Integer(_, Some(set)) = self.meta.variables[*vr as usize].access {
+                set(&mut self.model, *value);
+            }
+        }
+        Ok(Severity::Ok)
+    }
+
+    /// `fmi2SetBoolean`.
+    pub fn set_boolean(&mut self, vrs: &[u32], values: &[bool]) -> CallResult {
+        self.check_settable("fmi2SetBoolean", vrs, values.len(), BaseType::Boolean)?;
+        for (vr, value) in vrs.iter().zip(values) {
+            if let Access::Boolean(_, Some(set)) = self.meta.variables[*vr as usize].access {
+                set(&mut self.model, *value);
+            }
+        }
+        Ok(Severity::Ok)
+    }
+
+    /// `fmi2SetString`.
+    pub fn set_string(&mut self, vrs: &[u32], values: &[&str]) -> CallResult {
+        self.check_settable("fmi2SetString", vrs, values.len(), BaseType::String)?;
+        for (vr, value) in vrs.iter().zip(values) {
+            if let Access::String(_, Some(set)) = self.meta.variables[*vr as usize].access {
+                set(&mut self.model, value);
+            }
+        }
+        Ok(Severity::Ok)
+    }
+
+    /// `fmi2DoStep` from `t` by `h`.
+    pub fn do_step(&mut self, t: f64, h: f64) -> CallResult {
+        self.check(Call::DoStep, "fmi2DoStep")?;
+        if h.is_nan() || h <= 0.0 || !h.is_finite() {
+            return Err(Failure::reject(format!(
+                "fmi2DoStep: communicationStepSize = {h} must be finite and > 0"
+            )));
+        }
+        if !t.is_finite() {
+            return Err(Failure::reject(format!(
+                "fmi2DoStep: currentCommunicationPoint = {t} is not finite"
+            )));
+        }
+        let scale = 1.0f64.max(t.abs()).max(self.time.abs());
+        if (t - self.time).abs() > TIME_TOLERANCE * scale {
+            return Err(Failure::reject(format!(
+                "fmi2DoStep: currentCommunicationPoint = {t} differs from the FMU's time {} \
+                 (restore an FMU state to step from another time)",
+                self.time
+            )));
+        }
+        let ((), worst) = self.run_model(|m, ctx| m.do_step(t, h, ctx))?;
+        self.time = t + h;
+        Ok(worst)
+    }
+
+    /// `fmi2GetRealStatus(fmi2LastSuccessfulTime)`.
+    pub fn last_successful_time(&self) -> Result<f64, Failure> {
+        self.check(Call::GetStatus, "fmi2GetRealStatus")?;
+        Ok(self.time)
+    }
+
+    /// `fmi2GetFMUstate`.
+    pub fn save_state(&self) -> Result<SavedState<M>, Failure> {
+        self.check(Call::FmuState, "fmi2GetFMUstate")?;
+        Ok(SavedState {
+            tag: STATE_TAG,
+            state: self.state,
+            time: self.time,
+            experiment: self.experiment,
+            model: self.model.clone(),
+        })
+    }
+
+    /// `fmi2SetFMUstate`.
+    pub fn restore_state(&mut self, s: &SavedState<M>) -> CallResult {
+        self.check(Call::FmuState, "fmi2SetFMUstate")?;
+        self.state = s.state;
+        self.time = s.time;
+        self.experiment = s.experiment;
+        self.model = s.model.clone();
+        Ok(Severity::Ok)
+    }
+
+    /// `fmi2SerializeFMUstate`'s bytes for a saved state.
+    pub fn serialize_state(&self, s: &SavedState<M>) -> Result<Vec<u8>, Failure> {
+        self.check(Call::FmuState, "fmi2SerializeFMUstate")?;
+        fmu_state::serialize(s, M::MODEL_IDENTIFIER, self.meta.guid())
+            .map_err(|e| Failure::reject(format!("fmi2SerializeFMUstate: {e}")))
+    }
+
+    /// `fmi2DeSerializeFMUstate`.
+    pub fn deserialize_state(&self, bytes: &[u8]) -> Result<SavedState<M>, Failure> {
+        self.check(Call::FmuState, "fmi2DeSerializeFMUstate")?;
+        fmu_state::deserialize(bytes, M::MODEL_IDENTIFIER, self.meta.guid())
+            .map_err(|e| Failure::reject(format!("fmi2DeSerializeFMUstate: {e}")))
+    }
+}
