@@ -1,0 +1,102 @@
+//! The actor: an RBF estimate `f̂ = Waᵀ·Ha(X)` of the model mismatch, trained on the residual with
+//! a critic-gated step.
+
+use nalgebra::{DMatrix, DVector};
+
+/// Critic gate of the actor's learning rate: `g(φ) = 1 + κ·tanh(−φ)`.
+pub fn actor_gate(phi: f64, kappa: f64) -> f64 {
+    1.0 + kappa * (-phi).tanh()
+}
+
+/// One actor update written into `wa_new` (`Na × n`, no allocation):
+///
+/// ```text
+/// Wa ← clip(Wa + [la·g(φ)·Ha·(2·Qe·e)ᵀ − σ·Wa]·h, ±Wa_max),   g(φ) = 1 + κ·tanh(−φ)
+/// ```
+///
+/// `qe` is the diagonal of `Qe`. Evaluated in numpy's order:
+/// `Wa_ij + ((la·g)·(Ha_i·(2·(q_j·e_j))) − σ·Wa_ij)·h`.
+#[allow(clippy::too_many_arguments)]
+pub fn actor_update(
+    wa: &DMatrix<f64>,
+    ha: &DVector<f64>,
+    e: &DVector<f64>,
+    qe: &DVector<f64>,
+    phi: f64,
+    la: f64,
+    kappa: f64,
+    sigma: f64,
+    h: f64,
+    wa_max: f64,
+    wa_new: &mut DMatrix<f64>,
+) {
+    let la_gate = la * actor_gate(phi, kappa);
+    for j in 0..wa.ncols() {
+        let grad = 2.0 * (qe[j] * e[j]);
+        let col_old = wa.column(j);
+        let mut col_new = wa_new.column_mut(j);
+        for i in 0..wa.nrows() {
+            let w = col_old[i];
+            let dw = la_gate * (ha[i] * grad) - sigma * w;
+            col_new[i] = (w + dw * h).clamp(-wa_max, wa_max);
+        }
+    }
+}
+
+/// Compensation `f̂ = clip(Waᵀ·Ha, ±fhat_max)` written into `fhat` (length `n`); each component
+/// `Σ_i Wa_ij·Ha_i` is summed left to right.
+pub fn compensation(wa: &DMatrix<f64>, ha: &DVector<f64>, fhat_max: f64, fhat: &mut DVector<f64>) {
+    for (j, fj) in fhat.iter_mut().enumerate() {
+        let mut s = 0.0;
+        for (&w, &hi) in wa.column(j).iter().zip(ha.iter()) {
+            s += w * hi;
+        }
+        *fj = s.clamp(-fhat_max, fhat_max);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gate_by_hand() {
+        assert_eq!(actor_gate(0.0, 1.0), 1.0);
+        assert!((actor_gate(1.0, 0.5) - (1.0 - 0.5 * 1f64.tanh())).abs() < 1e-16);
+        assert!(actor_gate(-1e9, 1.0) == 2.0);
+    }
+
+    #[test]
+    fn one_update_by_hand() {
+        // Na = 2, n = 2; Wa = [[1, 0], [0, -1]], Ha = [0.5, 1], e = [0.1, -0.2], Qe = I,
+        // φ = 0 (gate 1), la = 2, σ = 0.5, h = 0.1.
+        // grad = [0.2, -0.4]; la·Ha·gradᵀ = [[0.2, -0.4], [0.4, -0.8]]
+        // dWa = that − 0.5·Wa = [[-0.3, -0.4], [0.4, -0.3]]; Wa + 0.1·dWa:
+        let wa = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, -1.0]);
+        let ha = DVector::from_vec(vec![0.5, 1.0]);
+        let e = DVector::from_vec(vec![0.1, -0.2]);
+        let qe = DVector::from_vec(vec![1.0, 1.0]);
+        let mut wa_new = DMatrix::zeros(2, 2);
+        actor_update(&wa, &ha, &e, &qe, 0.0, 2.0, 1.0, 0.5, 0.1, 100.0, &mut wa_new);
+        let expected = [[0.97, -0.04], [0.04, -1.03]];
+        for i in 0..2 {
+            for j in 0..2 {
+                assert!((wa_new[(i, j)] - expected[i][j]).abs() < 1e-15, "{i},{j}");
+            }
+        }
+        // Clipping.
+        actor_update(&wa, &ha, &e, &qe, 0.0, 2.0, 1.0, 0.5, 0.1, 0.99, &mut wa_new);
+        assert_eq!(wa_new[(0, 0)], 0.97);
+        assert_eq!(wa_new[(1, 1)], -0.99);
+    }
+
+    #[test]
+    fn compensation_is_clipped_product() {
+        let wa = DMatrix::from_row_slice(3, 2, &[1.0, 10.0, 2.0, 20.0, 3.0, 30.0]);
+        let ha = DVector::from_vec(vec![1.0, 0.5, 0.25]);
+        let mut f = DVector::zeros(2);
+        compensation(&wa, &ha, 20.0, &mut f);
+        assert_eq!(f[0], 2.75);
+        assert_eq!(f[1], 20.0); // 27.5 clipped
+    }
+}

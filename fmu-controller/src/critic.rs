@@ -1,0 +1,123 @@
+//! The critic: a TD-trained RBF estimate `Ĵ(X) = Wc·Hc(X)` of the long-term mismatch cost.
+
+use nalgebra::DVector;
+
+/// Result of one critic update ([`critic_update`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CriticStep {
+    /// `J = Wc·Hp`, the value at the previous features with the weights before the update.
+    pub j: f64,
+    /// `Jn = Wc·Hn`, the value at the new features with the weights before the update.
+    pub jn: f64,
+    /// TD residual `φ = I·h + γ·(Jn − J)`.
+    pub phi: f64,
+    /// Reported estimate `Ĵ = max(0, J)`.
+    pub j_hat: f64,
+}
+
+/// Instantaneous residual cost `I = eᵀ·Qe·e` with diagonal `Qe` (`qe` its diagonal), summed in
+/// numpy's order `(e @ Qe) @ e`: `Σ_i (e_i·q_i)·e_i`, left to right.
+pub fn residual_cost(e: &DVector<f64>, qe: &DVector<f64>) -> f64 {
+    let mut cost = 0.0;
+    for (&ei, &qi) in e.iter().zip(qe.iter()) {
+        cost += (ei * qi) * ei;
+    }
+    cost
+}
+
+/// Dot product summed left to right (`Σ a_i·b_i`).
+pub(crate) fn dot(a: &DVector<f64>, b: &DVector<f64>) -> f64 {
+    let mut s = 0.0;
+    for (&x, &y) in a.iter().zip(b.iter()) {
+        s += x * y;
+    }
+    s
+}
+
+/// One TD update of the critic weights, written into `wc_new` (no allocation):
+///
+/// ```text
+/// J  = Wc·Hp,   Jn = Wc·Hn,   φ = I·h + γ·(Jn − J)
+/// Wc ← clip(Wc + lc·φ·Hp/(1 + ‖Hp‖²)·h, ±Wc_max),   Ĵ = max(0, J)
+/// ```
+///
+/// `hp` are the stored features of the previous sample (all zeros at the first update, so the
+/// weights do not move then), `hn` the features of the new sample, `cost` = `I` =
+/// [`residual_cost`]. The element update is evaluated as numpy does: `((lc·φ)·Hp_i)/norm·h`.
+#[allow(clippy::too_many_arguments)]
+pub fn critic_update(
+    wc: &DVector<f64>,
+    hp: &DVector<f64>,
+    hn: &DVector<f64>,
+    cost: f64,
+    h: f64,
+    gamma: f64,
+    lc: f64,
+    wc_max: f64,
+    wc_new: &mut DVector<f64>,
+) -> CriticStep {
+    let j = dot(wc, hp);
+    let jn = dot(wc, hn);
+    let phi = cost * h + gamma * (jn - j);
+    let norm = 1.0 + dot(hp, hp);
+    let lc_phi = lc * phi;
+    for ((w_new, &w), &hpi) in wc_new.iter_mut().zip(wc.iter()).zip(hp.iter()) {
+        *w_new = (w + lc_phi * hpi / norm * h).clamp(-wc_max, wc_max);
+    }
+    // Python's max(0.0, J): 0.0 unless J > 0.
+    let j_hat = if j > 0.0 { j } else { 0.0 };
+    CriticStep { j, jn, phi, j_hat }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cost_is_weighted_square() {
+        let e = DVector::from_vec(vec![0.5, -2.0]);
+        let q = DVector::from_vec(vec![1.0, 0.25]);
+        assert_eq!(residual_cost(&e, &q), 0.25 + 1.0);
+    }
+
+    #[test]
+    fn one_update_by_hand() {
+        // Wc = [1, -2], Hp = [0.5, 0.25], Hn = [1, 0], I = 2, h = 0.1, γ = 0.5, lc = 2.
+        // J = 0.5 − 0.5 = 0, Jn = 1, φ = 0.2 + 0.5 = 0.7, norm = 1 + 0.3125 = 1.3125
+        // ΔWc = 2·0.7·Hp/1.3125·0.1 → [0.0533…, 0.02666…]
+        let wc = DVector::from_vec(vec![1.0, -2.0]);
+        let hp = DVector::from_vec(vec![0.5, 0.25]);
+        let hn = DVector::from_vec(vec![1.0, 0.0]);
+        let mut wc_new = DVector::zeros(2);
+        let s = critic_update(&wc, &hp, &hn, 2.0, 0.1, 0.5, 2.0, 100.0, &mut wc_new);
+        assert_eq!(s.j, 0.0);
+        assert_eq!(s.jn, 1.0);
+        assert!((s.phi - 0.7).abs() < 1e-15);
+        assert_eq!(s.j_hat, 0.0);
+        assert!((wc_new[0] - (1.0 + 1.4 * 0.5 / 1.3125 * 0.1)).abs() < 1e-15);
+        assert!((wc_new[1] - (-2.0 + 1.4 * 0.25 / 1.3125 * 0.1)).abs() < 1e-15);
+        assert!((wc_new[0] - 1.053_333_333_333_333_3).abs() < 1e-15);
+
+        // Clipping at ±Wc_max, and Ĵ = J when positive.
+        let hp = DVector::from_vec(vec![1.0, 0.0]);
+        let s = critic_update(&wc, &hp, &hn, 2.0, 0.1, 0.5, 2.0, 1.01, &mut wc_new);
+        assert_eq!(s.j, 1.0);
+        assert_eq!(s.j_hat, 1.0);
+        assert_eq!(wc_new[0], 1.01);
+        assert_eq!(wc_new[1], -1.01);
+    }
+
+    #[test]
+    fn zero_previous_features_leave_weights_unchanged() {
+        let wc = DVector::from_vec(vec![0.3, -0.7, 0.1]);
+        let hp = DVector::zeros(3);
+        let hn = DVector::from_vec(vec![0.2, 0.4, 0.6]);
+        let mut wc_new = DVector::zeros(3);
+        let s = critic_update(&wc, &hp, &hn, 1.5, 0.001, 0.999, 5.0, 100.0, &mut wc_new);
+        assert_eq!(wc_new, wc);
+        assert_eq!(s.j, 0.0);
+        assert_eq!(s.j_hat, 0.0);
+        let jn = (0.3 * 0.2 + -0.7 * 0.4) + 0.1 * 0.6;
+        assert_eq!(s.phi, 1.5 * 0.001 + 0.999 * jn);
+    }
+}
