@@ -231,8 +231,8 @@ fn tolerates_bom_doctype_pi_and_whitespace_in_numbers() {
 fn malformed_xml_reports_position() {
     let xml = "<?xml version=\"1.0\"?>\n<fmiModelDescription fmiVersion=\"2.0\" modelName=\"M\" guid=\"g\">\n  <ModelVariables>\n  </ModelVariable>\n</fmiModelDescription>";
     let err = parse(xml).unwrap_err();
-    assert!(matches!(err.kind, ReadErrorKind::Xml(_)), "{err:?}");
-    let pos = err.position.unwrap();
+    assert!(matches!(err.kind(), ReadErrorKind::Xml(_)), "{err:?}");
+    let pos = err.position().unwrap();
     assert_eq!(pos.line, 4, "{err}");
     let msg = err.to_string();
     assert!(msg.contains("line 4"), "{msg}");
@@ -244,14 +244,14 @@ fn malformed_xml_reports_position() {
     assert!(err.to_string().contains("never closed"), "{err}");
 
     let err = parse("").unwrap_err();
-    assert!(matches!(err.kind, ReadErrorKind::Xml(_)));
+    assert!(matches!(err.kind(), ReadErrorKind::Xml(_)));
 
     let err = parse(
         "<fmiModelDescription fmiVersion=\"2.0\" modelName=\"M\" modelName=\"N\" guid=\"g\"/>",
     )
     .unwrap_err();
-    assert!(matches!(err.kind, ReadErrorKind::Xml(_)), "{err:?}");
-    assert_eq!(err.position.unwrap().line, 1);
+    assert!(matches!(err.kind(), ReadErrorKind::Xml(_)), "{err:?}");
+    assert_eq!(err.position().unwrap().line, 1);
 
     let err = parse("<other/>").unwrap_err();
     assert!(err.to_string().contains("fmiModelDescription"), "{err}");
@@ -265,11 +265,11 @@ fn missing_value_reference_names_variable_and_attribute() {
         "",
     );
     let err = parse(&xml).unwrap_err();
-    assert_eq!(err.kind, ReadErrorKind::MissingAttribute);
-    assert_eq!(err.attribute.as_deref(), Some("valueReference"));
-    assert_eq!(err.variable.as_deref(), Some("x"));
-    assert_eq!(err.element.as_deref(), Some("ScalarVariable"));
-    let pos = err.position.unwrap();
+    assert_eq!(*err.kind(), ReadErrorKind::MissingAttribute);
+    assert_eq!(err.attribute(), Some("valueReference"));
+    assert_eq!(err.variable(), Some("x"));
+    assert_eq!(err.element(), Some("ScalarVariable"));
+    let pos = err.position().unwrap();
     assert_eq!((pos.line, pos.column), (6, 5));
     assert_eq!(&xml[pos.byte..pos.byte + 15], "<ScalarVariable");
     let msg = err.to_string();
@@ -281,28 +281,28 @@ fn missing_value_reference_names_variable_and_attribute() {
 #[test]
 fn missing_required_attributes() {
     let err = parse(r#"<fmiModelDescription fmiVersion="2.0" guid="g"/>"#).unwrap_err();
-    assert_eq!(err.attribute.as_deref(), Some("modelName"));
+    assert_eq!(err.attribute(), Some("modelName"));
     let err = parse(r#"<fmiModelDescription modelName="M" guid="g"/>"#).unwrap_err();
-    assert_eq!(err.attribute.as_deref(), Some("fmiVersion"));
+    assert_eq!(err.attribute(), Some("fmiVersion"));
     let err = parse(
         r#"<fmiModelDescription fmiVersion="2.0" modelName="M" guid="g"><CoSimulation/></fmiModelDescription>"#,
     )
     .unwrap_err();
-    assert_eq!(err.attribute.as_deref(), Some("modelIdentifier"));
-    assert_eq!(err.element.as_deref(), Some("CoSimulation"));
+    assert_eq!(err.attribute(), Some("modelIdentifier"));
+    assert_eq!(err.element(), Some("CoSimulation"));
     let err = parse(&with_variables(
         r#"<ScalarVariable valueReference="0"><Real/></ScalarVariable>"#,
         "",
     ))
     .unwrap_err();
-    assert_eq!(err.attribute.as_deref(), Some("name"));
+    assert_eq!(err.attribute(), Some("name"));
     let err = parse(&with_variables(
         r#"<ScalarVariable name="a" valueReference="0"><Real/></ScalarVariable>"#,
         "<Outputs><Unknown/></Outputs>",
     ))
     .unwrap_err();
-    assert_eq!(err.attribute.as_deref(), Some("index"));
-    assert_eq!(err.element.as_deref(), Some("Unknown"));
+    assert_eq!(err.attribute(), Some("index"));
+    assert_eq!(err.element(), Some("Unknown"));
 }
 
 #[test]
@@ -312,8 +312,8 @@ fn scalar_variable_without_type_element() {
         "",
     ))
     .unwrap_err();
-    assert!(matches!(err.kind, ReadErrorKind::MissingElement(_)));
-    assert_eq!(err.variable.as_deref(), Some("v"));
+    assert!(matches!(err.kind(), ReadErrorKind::MissingElement(_)));
+    assert_eq!(err.variable(), Some("v"));
     assert!(err.to_string().contains("Real"), "{err}");
 
     let err = parse(&with_variables(
@@ -321,7 +321,10 @@ fn scalar_variable_without_type_element() {
         "",
     ))
     .unwrap_err();
-    assert_eq!(err.kind, ReadErrorKind::UnexpectedElement("Integer".into()));
+    assert_eq!(
+        *err.kind(),
+        ReadErrorKind::UnexpectedElement("Integer".into())
+    );
 }
 
 #[test]
@@ -342,12 +345,12 @@ fn invalid_values() {
             "",
         ))
         .unwrap_err();
-        match &err.kind {
+        match err.kind() {
             ReadErrorKind::InvalidValue { value: v, .. } => assert_eq!(v, value, "{ty}"),
             other => panic!("{ty}: {other:?}"),
         }
-        assert_eq!(err.attribute.as_deref(), Some(attr), "{ty}");
-        assert_eq!(err.variable.as_deref(), Some("v"), "{ty}");
+        assert_eq!(err.attribute(), Some(attr), "{ty}");
+        assert_eq!(err.variable(), Some("v"), "{ty}");
         assert!(err.to_string().contains(attr), "{err}");
     }
     for (attrs, attr) in [
@@ -365,13 +368,13 @@ fn invalid_values() {
             "",
         ))
         .unwrap_err();
-        assert_eq!(err.attribute.as_deref(), Some(attr), "{attrs}: {err}");
+        assert_eq!(err.attribute(), Some(attr), "{attrs}: {err}");
     }
     let err = parse(
         r#"<fmiModelDescription fmiVersion="2.0" modelName="M" guid="g"><CoSimulation modelIdentifier="M" canGetAndSetFMUstate="True"/></fmiModelDescription>"#,
     )
     .unwrap_err();
-    assert_eq!(err.attribute.as_deref(), Some("canGetAndSetFMUstate"));
+    assert_eq!(err.attribute(), Some("canGetAndSetFMUstate"));
 }
 
 #[test]
@@ -384,13 +387,13 @@ fn duplicate_variable_name() {
     );
     let err = parse(&xml).unwrap_err();
     assert_eq!(
-        err.kind,
+        *err.kind(),
         ReadErrorKind::DuplicateName {
             first_index: 1,
             second_index: 3
         }
     );
-    assert_eq!(err.variable.as_deref(), Some("a"));
+    assert_eq!(err.variable(), Some("a"));
     assert!(err.to_string().contains("duplicate"), "{err}");
 }
 
@@ -414,11 +417,11 @@ fn indices_out_of_range() {
     ] {
         let err = parse(&with_variables(vars, structure)).unwrap_err();
         assert_eq!(
-            err.kind,
+            *err.kind(),
             ReadErrorKind::IndexOutOfRange { index, count: 2 },
             "{structure}"
         );
-        assert_eq!(err.attribute.as_deref(), Some(attr));
+        assert_eq!(err.attribute(), Some(attr));
         assert!(err.to_string().contains("out of range"), "{err}");
     }
     let err = parse(&with_variables(
@@ -426,17 +429,17 @@ fn indices_out_of_range() {
         r#"<Outputs><Unknown index="2" dependencies="1 x"/></Outputs>"#,
     ))
     .unwrap_err();
-    assert!(matches!(err.kind, ReadErrorKind::InvalidValue { .. }));
+    assert!(matches!(err.kind(), ReadErrorKind::InvalidValue { .. }));
     let err = parse(&with_variables(
         r#"<ScalarVariable name="a" valueReference="0"><Real derivative="2"/></ScalarVariable>"#,
         "",
     ))
     .unwrap_err();
     assert_eq!(
-        err.kind,
+        *err.kind(),
         ReadErrorKind::IndexOutOfRange { index: 2, count: 1 }
     );
-    assert_eq!(err.variable.as_deref(), Some("a"));
+    assert_eq!(err.variable(), Some("a"));
 }
 
 #[test]

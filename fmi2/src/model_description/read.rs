@@ -104,30 +104,78 @@ pub enum ReadErrorKind {
 }
 
 /// Why [`parse`] rejected a model description, and where.
+///
+/// `Display` gives the whole story on one line, e.g. `modelDescription.xml line 6, column 5
+/// (byte 212): missing required attribute `valueReference` in <ScalarVariable> of variable "x"`.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("{}", self.describe())]
 pub struct ReadError {
-    /// What is wrong.
-    pub kind: ReadErrorKind,
-    /// The element concerned, e.g. `Real` or `ScalarVariable`.
-    pub element: Option<String>,
-    /// The name of the variable concerned, if inside a `ScalarVariable` with a name.
-    pub variable: Option<String>,
-    /// The attribute concerned, e.g. `valueReference`.
-    pub attribute: Option<String>,
-    /// Where in the text (the start of the element concerned, or of the malformed markup).
-    pub position: Option<Position>,
+    // Boxed: keeps `Result<_, ReadError>` small.
+    inner: Box<ReadErrorInner>,
+}
+
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct ReadErrorInner {
+    kind: ReadErrorKind,
+    element: Option<String>,
+    variable: Option<String>,
+    attribute: Option<String>,
+    position: Option<Position>,
 }
 
 impl ReadError {
+    fn new(
+        kind: ReadErrorKind,
+        element: Option<String>,
+        variable: Option<String>,
+        attribute: Option<String>,
+        position: Option<Position>,
+    ) -> ReadError {
+        ReadError {
+            inner: Box::new(ReadErrorInner {
+                kind,
+                element,
+                variable,
+                attribute,
+                position,
+            }),
+        }
+    }
+
+    /// What is wrong.
+    pub fn kind(&self) -> &ReadErrorKind {
+        &self.inner.kind
+    }
+
+    /// The element concerned, e.g. `Real` or `ScalarVariable`.
+    pub fn element(&self) -> Option<&str> {
+        self.inner.element.as_deref()
+    }
+
+    /// The name of the variable concerned, if the error is inside a `ScalarVariable` with a name.
+    pub fn variable(&self) -> Option<&str> {
+        self.inner.variable.as_deref()
+    }
+
+    /// The attribute concerned, e.g. `valueReference`.
+    pub fn attribute(&self) -> Option<&str> {
+        self.inner.attribute.as_deref()
+    }
+
+    /// Where in the text: the start of the element concerned, or of the malformed markup.
+    pub fn position(&self) -> Option<Position> {
+        self.inner.position
+    }
+
     fn describe(&self) -> String {
+        let this = &*self.inner;
         let mut s = String::from("modelDescription.xml");
-        if let Some(p) = &self.position {
+        if let Some(p) = &this.position {
             s.push_str(&format!(" {p}"));
         }
         s.push_str(": ");
-        let attr = self.attribute.as_deref().unwrap_or("?");
-        match &self.kind {
+        let attr = this.attribute.as_deref().unwrap_or("?");
+        match &this.kind {
             ReadErrorKind::Xml(m) => s.push_str(&format!("malformed XML: {m}")),
             ReadErrorKind::MissingAttribute => {
                 s.push_str(&format!("missing required attribute `{attr}`"))
@@ -150,10 +198,10 @@ impl ReadError {
                 "duplicate variable name (ScalarVariables {first_index} and {second_index})"
             )),
         }
-        if let Some(e) = &self.element {
+        if let Some(e) = &this.element {
             s.push_str(&format!(" in <{e}>"));
         }
-        if let Some(v) = &self.variable {
+        if let Some(v) = &this.variable {
             s.push_str(&format!(" of variable {v:?}"));
         }
         s
@@ -182,13 +230,13 @@ impl Node {
 }
 
 fn xml_error(xml: &str, byte: usize, message: String) -> ReadError {
-    ReadError {
-        kind: ReadErrorKind::Xml(message),
-        element: None,
-        variable: None,
-        attribute: None,
-        position: Some(Position::of_byte(xml, byte)),
-    }
+    ReadError::new(
+        ReadErrorKind::Xml(message),
+        None,
+        None,
+        None,
+        Some(Position::of_byte(xml, byte)),
+    )
 }
 
 fn new_node(xml: &str, e: &BytesStart<'_>, pos: usize) -> Result<Node, ReadError> {
@@ -197,7 +245,7 @@ fn new_node(xml: &str, e: &BytesStart<'_>, pos: usize) -> Result<Node, ReadError
     for a in e.attributes() {
         let a = a.map_err(|err| {
             let mut r = xml_error(xml, pos, format!("bad attribute: {err}"));
-            r.element = Some(name.clone());
+            r.inner.element = Some(name.clone());
             r
         })?;
         attrs.push((
@@ -282,13 +330,13 @@ impl<'a> El<'a> {
     }
 
     fn error(&self, attribute: Option<&str>, kind: ReadErrorKind) -> ReadError {
-        ReadError {
+        ReadError::new(
             kind,
-            element: Some(self.node.name.clone()),
-            variable: self.variable.map(str::to_owned),
-            attribute: attribute.map(str::to_owned),
-            position: Some(Position::of_byte(self.xml, self.node.pos)),
-        }
+            Some(self.node.name.clone()),
+            self.variable.map(str::to_owned),
+            attribute.map(str::to_owned),
+            Some(Position::of_byte(self.xml, self.node.pos)),
+        )
     }
 
     fn raw(&self, key: &str) -> Option<&'a str> {
@@ -818,12 +866,13 @@ pub fn check(md: &ModelDescription) -> Vec<String> {
     if md.model_name.trim().is_empty() {
         p.push("modelName is empty".into());
     }
-    if let Some(c) = &md.variable_naming_convention {
-        if c != "flat" && c != "structured" {
-            p.push(format!(
-                "variableNamingConvention is {c:?}, expected \"flat\" or \"structured\""
-            ));
-        }
+    if let Some(c) = &md.variable_naming_convention
+        && c != "flat"
+        && c != "structured"
+    {
+        p.push(format!(
+            "variableNamingConvention is {c:?}, expected \"flat\" or \"structured\""
+        ));
     }
     match &md.co_simulation {
         None => p.push("no CoSimulation element (only co-simulation FMUs can be imported)".into()),
@@ -836,30 +885,30 @@ pub fn check(md: &ModelDescription) -> Vec<String> {
             }
         }
     }
-    if let Some(me) = &md.model_exchange_identifier {
-        if !is_c_identifier(me) {
-            p.push(format!(
-                "ModelExchange modelIdentifier {me:?} is not a C identifier"
-            ));
-        }
+    if let Some(me) = &md.model_exchange_identifier
+        && !is_c_identifier(me)
+    {
+        p.push(format!(
+            "ModelExchange modelIdentifier {me:?} is not a C identifier"
+        ));
     }
     if let Some(de) = &md.default_experiment {
-        if let (Some(a), Some(b)) = (de.start_time, de.stop_time) {
-            if !(a <= b) {
-                p.push(format!(
-                    "DefaultExperiment startTime {a} is not before stopTime {b}"
-                ));
-            }
+        if let (Some(a), Some(b)) = (de.start_time, de.stop_time)
+            && a.partial_cmp(&b).is_none_or(|o| o.is_gt())
+        {
+            p.push(format!(
+                "DefaultExperiment startTime {a} is not before stopTime {b}"
+            ));
         }
-        if let Some(h) = de.step_size {
-            if !(h > 0.0 && h.is_finite()) {
-                p.push(format!("DefaultExperiment stepSize {h} is not positive"));
-            }
+        if let Some(h) = de.step_size
+            && !(h > 0.0 && h.is_finite())
+        {
+            p.push(format!("DefaultExperiment stepSize {h} is not positive"));
         }
-        if let Some(t) = de.tolerance {
-            if !(t > 0.0 && t.is_finite()) {
-                p.push(format!("DefaultExperiment tolerance {t} is not positive"));
-            }
+        if let Some(t) = de.tolerance
+            && !(t > 0.0 && t.is_finite())
+        {
+            p.push(format!("DefaultExperiment tolerance {t} is not positive"));
         }
     }
 
@@ -973,12 +1022,12 @@ pub fn check(md: &ModelDescription) -> Vec<String> {
                 ..
             } => {
                 check_range(&mut p, &what, *start, *min, *max);
-                if let Some(u) = unit {
-                    if !units.contains(u.as_str()) {
-                        p.push(format!(
-                            "{what}: unit {u:?} is not declared in UnitDefinitions"
-                        ));
-                    }
+                if let Some(u) = unit
+                    && !units.contains(u.as_str())
+                {
+                    p.push(format!(
+                        "{what}: unit {u:?} is not declared in UnitDefinitions"
+                    ));
                 }
                 if let Some(d) = derivative {
                     match vars.get((*d as usize).wrapping_sub(1)) {
@@ -1000,10 +1049,8 @@ pub fn check(md: &ModelDescription) -> Vec<String> {
                 min.map(f64::from),
                 max.map(f64::from),
             ),
-            VariableType::Enumeration { declared_type, .. } => {
-                if declared_type.is_none() {
-                    p.push(format!("{what}: an Enumeration needs a declaredType"));
-                }
+            VariableType::Enumeration { declared_type, .. } if declared_type.is_none() => {
+                p.push(format!("{what}: an Enumeration needs a declaredType"));
             }
             _ => {}
         }
@@ -1021,14 +1068,13 @@ pub fn check(md: &ModelDescription) -> Vec<String> {
     let is_state = {
         let mut states = HashSet::new();
         for d in &ms.derivatives {
-            if in_range(d.index) {
-                if let VariableType::Real {
+            if in_range(d.index)
+                && let VariableType::Real {
                     derivative: Some(s),
                     ..
                 } = var(d.index).kind
-                {
-                    states.insert(s as usize);
-                }
+            {
+                states.insert(s as usize);
             }
         }
         states
@@ -1125,19 +1171,19 @@ pub fn check(md: &ModelDescription) -> Vec<String> {
 
     check_unknowns(&mut p, "Derivatives", &ms.derivatives, &run_known);
     for u in &ms.derivatives {
-        if in_range(u.index) {
-            if !matches!(
+        if in_range(u.index)
+            && !matches!(
                 var(u.index).kind,
                 VariableType::Real {
                     derivative: Some(_),
                     ..
                 }
-            ) {
-                p.push(format!(
+            )
+        {
+            p.push(format!(
                     "ModelStructure/Derivatives lists {}, which is not a Real with a derivative attribute",
                     var_label(u.index)
                 ));
-            }
         }
     }
 
@@ -1199,21 +1245,21 @@ fn check_range(
     min: Option<f64>,
     max: Option<f64>,
 ) {
-    if let (Some(lo), Some(hi)) = (min, max) {
-        if lo > hi {
-            p.push(format!("{what}: min {lo} is greater than max {hi}"));
-        }
+    if let (Some(lo), Some(hi)) = (min, max)
+        && lo > hi
+    {
+        p.push(format!("{what}: min {lo} is greater than max {hi}"));
     }
     if let Some(s) = start {
-        if let Some(lo) = min {
-            if s < lo {
-                p.push(format!("{what}: start {s} is less than min {lo}"));
-            }
+        if let Some(lo) = min
+            && s < lo
+        {
+            p.push(format!("{what}: start {s} is less than min {lo}"));
         }
-        if let Some(hi) = max {
-            if s > hi {
-                p.push(format!("{what}: start {s} is greater than max {hi}"));
-            }
+        if let Some(hi) = max
+            && s > hi
+        {
+            p.push(format!("{what}: start {s} is greater than max {hi}"));
         }
     }
 }
