@@ -119,9 +119,8 @@ impl ControllerFmu {
 
     fn network(&self) -> Result<Network, ModelError> {
         if self.network_file.is_empty() {
-            let seed = u64::try_from(self.seed).map_err(|_| {
-                ModelError::error(format!("seed = {} must be >= 0", self.seed))
-            })?;
+            let seed = u64::try_from(self.seed)
+                .map_err(|_| ModelError::error(format!("seed = {} must be >= 0", self.seed)))?;
             return Network::random(
                 seed,
                 self.config.nc,
@@ -159,8 +158,10 @@ impl ControllerFmu {
     fn ensure_controller(&mut self) -> Result<&mut LearningController<Helicopter>, ModelError> {
         if self.controller.is_none() {
             let err = |e: &dyn std::fmt::Display| ModelError::error(e.to_string());
-            self.config.nc = ControllerConfig::count_from_int("Nc", self.nc.into()).map_err(|e| err(&e))?;
-            self.config.na = ControllerConfig::count_from_int("Na", self.na.into()).map_err(|e| err(&e))?;
+            self.config.nc =
+                ControllerConfig::count_from_int("Nc", self.nc.into()).map_err(|e| err(&e))?;
+            self.config.na =
+                ControllerConfig::count_from_int("Na", self.na.into()).map_err(|e| err(&e))?;
             if ![REFERENCE_INTERNAL, REFERENCE_EXTERNAL].contains(&self.reference) {
                 return Err(ModelError::error(format!(
                     "reference = {} must be 1 (internal generator) or 2 (external inputs)",
@@ -176,10 +177,12 @@ impl ControllerFmu {
                     return Err(ModelError::error(format!("{name} = {v} is not finite")));
                 }
             }
-            let model = controller_model(&self.model_params, &self.mismatch).map_err(|e| err(&e))?;
+            let model =
+                controller_model(&self.model_params, &self.mismatch).map_err(|e| err(&e))?;
             self.config.validate(2, 2).map_err(|e| err(&e))?;
             let network = self.network()?;
-            let c = LearningController::new(model, self.config.clone(), network).map_err(|e| err(&e))?;
+            let c = LearningController::new(model, self.config.clone(), network)
+                .map_err(|e| err(&e))?;
             self.controller = Some(c);
         }
         Ok(self.controller.as_mut().expect("built above"))
@@ -191,7 +194,8 @@ impl ControllerFmu {
             let r = self.ext_ref;
             return ([r[0], r[1]], [r[2], r[3]], [r[4], r[5]]);
         }
-        let gen_ = SinusoidalReference::helicopter(self.ref_theta_amp, self.ref_psi_amp, self.ref_omega);
+        let gen_ =
+            SinusoidalReference::helicopter(self.ref_theta_amp, self.ref_psi_amp, self.ref_omega);
         let (mut xd, mut dxd, mut ddxd) = ([0.0; 2], [0.0; 2], [0.0; 2]);
         gen_.sample(t, &mut xd, &mut dxd, &mut ddxd);
         (xd, dxd, ddxd)
@@ -267,40 +271,127 @@ impl Model for ControllerFmu {
     }
 
     fn variables() -> Vec<Variable<Self>> {
-        let all_inputs: Vec<&'static str> =
-            STATE_INPUTS.iter().chain(REFERENCE_INPUTS.iter()).copied().collect();
+        let all_inputs: Vec<&'static str> = STATE_INPUTS
+            .iter()
+            .chain(REFERENCE_INPUTS.iter())
+            .copied()
+            .collect();
         let mut v = vec![
-            Variable::real_input("theta", |m: &Self| m.x[0], |m, v| { m.x[0] = v; m.input_changed() })
-                .unit("rad").describe("Measured pitch angle"),
-            Variable::real_input("psi", |m: &Self| m.x[1], |m, v| { m.x[1] = v; m.input_changed() })
-                .unit("rad").describe("Measured yaw angle"),
-            Variable::real_input("dtheta", |m: &Self| m.x[2], |m, v| { m.x[2] = v; m.input_changed() })
-                .unit("rad/s").describe("Measured pitch rate"),
-            Variable::real_input("dpsi", |m: &Self| m.x[3], |m, v| { m.x[3] = v; m.input_changed() })
-                .unit("rad/s").describe("Measured yaw rate"),
-            Variable::real_input("theta_ref", |m: &Self| m.ext_ref[0], |m, v| { m.ext_ref[0] = v; m.input_changed() })
-                .unit("rad").describe("External pitch reference (reference = 2)"),
-            Variable::real_input("psi_ref", |m: &Self| m.ext_ref[1], |m, v| { m.ext_ref[1] = v; m.input_changed() })
-                .unit("rad").describe("External yaw reference (reference = 2)"),
-            Variable::real_input("dtheta_ref", |m: &Self| m.ext_ref[2], |m, v| { m.ext_ref[2] = v; m.input_changed() })
-                .unit("rad/s").describe("External pitch reference rate (reference = 2)"),
-            Variable::real_input("dpsi_ref", |m: &Self| m.ext_ref[3], |m, v| { m.ext_ref[3] = v; m.input_changed() })
-                .unit("rad/s").describe("External yaw reference rate (reference = 2)"),
-            Variable::real_input("ddtheta_ref", |m: &Self| m.ext_ref[4], |m, v| { m.ext_ref[4] = v; m.input_changed() })
-                .unit("rad/s2").describe("External pitch reference acceleration (reference = 2)"),
-            Variable::real_input("ddpsi_ref", |m: &Self| m.ext_ref[5], |m, v| { m.ext_ref[5] = v; m.input_changed() })
-                .unit("rad/s2").describe("External yaw reference acceleration (reference = 2)"),
+            Variable::real_input(
+                "theta",
+                |m: &Self| m.x[0],
+                |m, v| {
+                    m.x[0] = v;
+                    m.input_changed()
+                },
+            )
+            .unit("rad")
+            .describe("Measured pitch angle"),
+            Variable::real_input(
+                "psi",
+                |m: &Self| m.x[1],
+                |m, v| {
+                    m.x[1] = v;
+                    m.input_changed()
+                },
+            )
+            .unit("rad")
+            .describe("Measured yaw angle"),
+            Variable::real_input(
+                "dtheta",
+                |m: &Self| m.x[2],
+                |m, v| {
+                    m.x[2] = v;
+                    m.input_changed()
+                },
+            )
+            .unit("rad/s")
+            .describe("Measured pitch rate"),
+            Variable::real_input(
+                "dpsi",
+                |m: &Self| m.x[3],
+                |m, v| {
+                    m.x[3] = v;
+                    m.input_changed()
+                },
+            )
+            .unit("rad/s")
+            .describe("Measured yaw rate"),
+            Variable::real_input(
+                "theta_ref",
+                |m: &Self| m.ext_ref[0],
+                |m, v| {
+                    m.ext_ref[0] = v;
+                    m.input_changed()
+                },
+            )
+            .unit("rad")
+            .describe("External pitch reference (reference = 2)"),
+            Variable::real_input(
+                "psi_ref",
+                |m: &Self| m.ext_ref[1],
+                |m, v| {
+                    m.ext_ref[1] = v;
+                    m.input_changed()
+                },
+            )
+            .unit("rad")
+            .describe("External yaw reference (reference = 2)"),
+            Variable::real_input(
+                "dtheta_ref",
+                |m: &Self| m.ext_ref[2],
+                |m, v| {
+                    m.ext_ref[2] = v;
+                    m.input_changed()
+                },
+            )
+            .unit("rad/s")
+            .describe("External pitch reference rate (reference = 2)"),
+            Variable::real_input(
+                "dpsi_ref",
+                |m: &Self| m.ext_ref[3],
+                |m, v| {
+                    m.ext_ref[3] = v;
+                    m.input_changed()
+                },
+            )
+            .unit("rad/s")
+            .describe("External yaw reference rate (reference = 2)"),
+            Variable::real_input(
+                "ddtheta_ref",
+                |m: &Self| m.ext_ref[4],
+                |m, v| {
+                    m.ext_ref[4] = v;
+                    m.input_changed()
+                },
+            )
+            .unit("rad/s2")
+            .describe("External pitch reference acceleration (reference = 2)"),
+            Variable::real_input(
+                "ddpsi_ref",
+                |m: &Self| m.ext_ref[5],
+                |m, v| {
+                    m.ext_ref[5] = v;
+                    m.input_changed()
+                },
+            )
+            .unit("rad/s2")
+            .describe("External yaw reference acceleration (reference = 2)"),
             Variable::real_output("Vp", |m: &Self| m.visible.u[0])
-                .unit("V").describe("Pitch motor voltage u_k, held until the next sample")
+                .unit("V")
+                .describe("Pitch motor voltage u_k, held until the next sample")
                 .depends_on(all_inputs.clone()),
             Variable::real_output("Vy", |m: &Self| m.visible.u[1])
-                .unit("V").describe("Yaw motor voltage u_k, held until the next sample")
+                .unit("V")
+                .describe("Yaw motor voltage u_k, held until the next sample")
                 .depends_on(all_inputs.clone()),
             Variable::real_output("fhat_theta", |m: &Self| m.visible.fhat[0])
-                .unit("rad/s2").describe("Learned compensation f_hat (pitch) used in u_k")
+                .unit("rad/s2")
+                .describe("Learned compensation f_hat (pitch) used in u_k")
                 .depends_on(STATE_INPUTS),
             Variable::real_output("fhat_psi", |m: &Self| m.visible.fhat[1])
-                .unit("rad/s2").describe("Learned compensation f_hat (yaw) used in u_k")
+                .unit("rad/s2")
+                .describe("Learned compensation f_hat (yaw) used in u_k")
                 .depends_on(STATE_INPUTS),
             Variable::real_output("J_hat", |m: &Self| m.visible.j_hat)
                 .describe("Critic estimate J_hat = max(0, Wc.Hp) of the last learning update")
@@ -309,29 +400,46 @@ impl Model for ControllerFmu {
                 .describe("TD residual phi of the last learning update")
                 .depends_on(STATE_INPUTS),
             Variable::real_output("residual_norm", |m: &Self| m.visible.residual_norm)
-                .unit("rad/s2").describe("Norm of the model residual e of the last learning update")
+                .unit("rad/s2")
+                .describe("Norm of the model residual e of the last learning update")
                 .depends_on(STATE_INPUTS),
             Variable::real_output("theta_d", |m: &Self| m.reference_used[0])
-                .unit("rad").describe("Pitch reference used at this sample")
+                .unit("rad")
+                .describe("Pitch reference used at this sample")
                 .depends_on(REFERENCE_INPUTS),
             Variable::real_output("psi_d", |m: &Self| m.reference_used[1])
-                .unit("rad").describe("Yaw reference used at this sample")
+                .unit("rad")
+                .describe("Yaw reference used at this sample")
                 .depends_on(REFERENCE_INPUTS),
-            Variable::boolean_parameter("learning", |m: &Self| m.config.learning, |m, v| {
-                m.config.learning = v;
-                m.parameter_changed();
-            })
+            Variable::boolean_parameter(
+                "learning",
+                |m: &Self| m.config.learning,
+                |m, v| {
+                    m.config.learning = v;
+                    m.parameter_changed();
+                },
+            )
             .describe("Apply the learned compensation f_hat (the networks learn either way)"),
         ];
         v.extend([
-            real_param!("K1[1]", config.k1[0]).unit("1/s").describe("Backstepping gain on the pitch position error z1"),
-            real_param!("K1[2]", config.k1[1]).unit("1/s").describe("Backstepping gain on the yaw position error z1"),
+            real_param!("K1[1]", config.k1[0])
+                .unit("1/s")
+                .describe("Backstepping gain on the pitch position error z1"),
+            real_param!("K1[2]", config.k1[1])
+                .unit("1/s")
+                .describe("Backstepping gain on the yaw position error z1"),
         ]);
         v.extend([
-            real_param!("K2[1]", config.k2[0]).describe("Backstepping gain on the pitch velocity error z2"),
-            real_param!("K2[2]", config.k2[1]).describe("Backstepping gain on the yaw velocity error z2"),
-            real_param!("kb[1]", config.kb[0]).unit("rad").describe("Barrier bound on the pitch error"),
-            real_param!("kb[2]", config.kb[1]).unit("rad").describe("Barrier bound on the yaw error"),
+            real_param!("K2[1]", config.k2[0])
+                .describe("Backstepping gain on the pitch velocity error z2"),
+            real_param!("K2[2]", config.k2[1])
+                .describe("Backstepping gain on the yaw velocity error z2"),
+            real_param!("kb[1]", config.kb[0])
+                .unit("rad")
+                .describe("Barrier bound on the pitch error"),
+            real_param!("kb[2]", config.kb[1])
+                .unit("rad")
+                .describe("Barrier bound on the yaw error"),
             real_param!("Qe[1]", config.qe[0]).describe("Residual cost weight (pitch)"),
             real_param!("Qe[2]", config.qe[1]).describe("Residual cost weight (yaw)"),
             real_param!("omega", config.omega).describe("Regularisation of P = Gc.Gc' + omega.I"),
@@ -344,23 +452,53 @@ impl Model for ControllerFmu {
             real_param!("sigma", config.sigma).describe("Actor weight decay"),
             real_param!("Wc_max", config.wc_max).describe("Critic weight clip"),
             real_param!("Wa_max", config.wa_max).describe("Actor weight clip"),
-            real_param!("u_max", config.u_max).unit("V").describe("Voltage clip"),
-            real_param!("fhat_max", config.fhat_max).unit("rad/s2").describe("Compensation clip"),
+            real_param!("u_max", config.u_max)
+                .unit("V")
+                .describe("Voltage clip"),
+            real_param!("fhat_max", config.fhat_max)
+                .unit("rad/s2")
+                .describe("Compensation clip"),
         ]);
         v.extend([
-            Variable::integer_parameter("Nc", |m: &Self| m.nc, |m, v| { m.nc = v; m.parameter_changed() })
-                .describe("Number of critic RBF nodes"),
-            Variable::integer_parameter("Na", |m: &Self| m.na, |m, v| { m.na = v; m.parameter_changed() })
-                .describe("Number of actor RBF nodes"),
-            Variable::integer_parameter("seed", |m: &Self| m.seed, |m, v| { m.seed = v; m.parameter_changed() })
-                .describe("Seed of the default random network (ChaCha8; not numpy's stream)"),
+            Variable::integer_parameter(
+                "Nc",
+                |m: &Self| m.nc,
+                |m, v| {
+                    m.nc = v;
+                    m.parameter_changed()
+                },
+            )
+            .describe("Number of critic RBF nodes"),
+            Variable::integer_parameter(
+                "Na",
+                |m: &Self| m.na,
+                |m, v| {
+                    m.na = v;
+                    m.parameter_changed()
+                },
+            )
+            .describe("Number of actor RBF nodes"),
+            Variable::integer_parameter(
+                "seed",
+                |m: &Self| m.seed,
+                |m, v| {
+                    m.seed = v;
+                    m.parameter_changed()
+                },
+            )
+            .describe("Seed of the default random network (ChaCha8; not numpy's stream)"),
             Variable::string_parameter(
                 "network_file",
                 |m: &Self| m.network_file.clone(),
-                |m, v| { m.network_file = v.to_string(); m.parameter_changed() },
+                |m, v| {
+                    m.network_file = v.to_string();
+                    m.parameter_changed()
+                },
             )
-            .describe("JSON network (centres, initial weights); relative paths resolve against \
-                       resources/, e.g. seed42_network.json (the original notebook's network)"),
+            .describe(
+                "JSON network (centres, initial weights); relative paths resolve against \
+                       resources/, e.g. seed42_network.json (the original notebook's network)",
+            ),
         ]);
         for (k, state) in STATE_INPUTS.iter().enumerate() {
             let (cb, ab) = (
@@ -371,44 +509,82 @@ impl Model for ControllerFmu {
                 format!("Half-width of the critic centre box along {state}"),
                 format!("Half-width of the actor centre box along {state}"),
             );
-            v.push(match k {
-                0 => real_param!(cb, config.critic_bounds[0][1]),
-                1 => real_param!(cb, config.critic_bounds[1][1]),
-                2 => real_param!(cb, config.critic_bounds[2][1]),
-                _ => real_param!(cb, config.critic_bounds[3][1]),
-            }.describe(cd));
-            v.push(match k {
-                0 => real_param!(ab, config.actor_bounds[0][1]),
-                1 => real_param!(ab, config.actor_bounds[1][1]),
-                2 => real_param!(ab, config.actor_bounds[2][1]),
-                _ => real_param!(ab, config.actor_bounds[3][1]),
-            }.describe(ad));
+            v.push(
+                match k {
+                    0 => real_param!(cb, config.critic_bounds[0][1]),
+                    1 => real_param!(cb, config.critic_bounds[1][1]),
+                    2 => real_param!(cb, config.critic_bounds[2][1]),
+                    _ => real_param!(cb, config.critic_bounds[3][1]),
+                }
+                .describe(cd),
+            );
+            v.push(
+                match k {
+                    0 => real_param!(ab, config.actor_bounds[0][1]),
+                    1 => real_param!(ab, config.actor_bounds[1][1]),
+                    2 => real_param!(ab, config.actor_bounds[2][1]),
+                    _ => real_param!(ab, config.actor_bounds[3][1]),
+                }
+                .describe(ad),
+            );
         }
         v.extend([
-            real_param!("model.Jp", model_params.jp).unit("kg.m2").describe("Controller's belief: pitch inertia"),
-            real_param!("model.Jy", model_params.jy).unit("kg.m2").describe("Controller's belief: yaw inertia"),
-            real_param!("model.Dp", model_params.dp).unit("N.m.s/rad").describe("Controller's belief: pitch friction"),
-            real_param!("model.Dy", model_params.dy).unit("N.m.s/rad").describe("Controller's belief: yaw friction"),
-            real_param!("model.Kpp", model_params.kpp).unit("N.m/V").describe("Controller's belief: Kpp"),
-            real_param!("model.Kpy", model_params.kpy).unit("N.m/V").describe("Controller's belief: Kpy"),
-            real_param!("model.Kyp", model_params.kyp).unit("N.m/V").describe("Controller's belief: Kyp"),
-            real_param!("model.Kyy", model_params.kyy).unit("N.m/V").describe("Controller's belief: Kyy"),
-            real_param!("model.Lcm", model_params.lcm).unit("m").describe("Controller's belief: centre-of-mass distance"),
-            real_param!("model.M", model_params.m).unit("kg").describe("Controller's belief: mass"),
-            real_param!("model.g", model_params.g).unit("m/s2").describe("Controller's belief: gravity"),
+            real_param!("model.Jp", model_params.jp)
+                .unit("kg.m2")
+                .describe("Controller's belief: pitch inertia"),
+            real_param!("model.Jy", model_params.jy)
+                .unit("kg.m2")
+                .describe("Controller's belief: yaw inertia"),
+            real_param!("model.Dp", model_params.dp)
+                .unit("N.m.s/rad")
+                .describe("Controller's belief: pitch friction"),
+            real_param!("model.Dy", model_params.dy)
+                .unit("N.m.s/rad")
+                .describe("Controller's belief: yaw friction"),
+            real_param!("model.Kpp", model_params.kpp)
+                .unit("N.m/V")
+                .describe("Controller's belief: Kpp"),
+            real_param!("model.Kpy", model_params.kpy)
+                .unit("N.m/V")
+                .describe("Controller's belief: Kpy"),
+            real_param!("model.Kyp", model_params.kyp)
+                .unit("N.m/V")
+                .describe("Controller's belief: Kyp"),
+            real_param!("model.Kyy", model_params.kyy)
+                .unit("N.m/V")
+                .describe("Controller's belief: Kyy"),
+            real_param!("model.Lcm", model_params.lcm)
+                .unit("m")
+                .describe("Controller's belief: centre-of-mass distance"),
+            real_param!("model.M", model_params.m)
+                .unit("kg")
+                .describe("Controller's belief: mass"),
+            real_param!("model.g", model_params.g)
+                .unit("m/s2")
+                .describe("Controller's belief: gravity"),
             real_param!("mismatch.M", mismatch.m).describe("Factor on model.M"),
             real_param!("mismatch.Jp", mismatch.jp).describe("Factor on model.Jp"),
             real_param!("mismatch.Jy", mismatch.jy).describe("Factor on model.Jy"),
             real_param!("mismatch.Kpy", mismatch.kpy).describe("Factor on model.Kpy"),
             real_param!("mismatch.Kyy", mismatch.kyy).describe("Factor on model.Kyy"),
-            Variable::integer_parameter("reference", |m: &Self| m.reference, |m, v| {
-                m.reference = v;
-                m.parameter_changed()
-            })
+            Variable::integer_parameter(
+                "reference",
+                |m: &Self| m.reference,
+                |m, v| {
+                    m.reference = v;
+                    m.parameter_changed()
+                },
+            )
             .describe("1: internal sinusoidal reference; 2: the *_ref inputs"),
-            real_param!("ref.theta_amp", ref_theta_amp).unit("rad").describe("Internal reference: pitch amplitude (theta_d = A sin(Omega t))"),
-            real_param!("ref.psi_amp", ref_psi_amp).unit("rad").describe("Internal reference: yaw amplitude (psi_d = A cos(Omega t))"),
-            real_param!("ref.omega", ref_omega).unit("rad/s").describe("Internal reference: angular frequency Omega"),
+            real_param!("ref.theta_amp", ref_theta_amp)
+                .unit("rad")
+                .describe("Internal reference: pitch amplitude (theta_d = A sin(Omega t))"),
+            real_param!("ref.psi_amp", ref_psi_amp)
+                .unit("rad")
+                .describe("Internal reference: yaw amplitude (psi_d = A cos(Omega t))"),
+            real_param!("ref.omega", ref_omega)
+                .unit("rad/s")
+                .describe("Internal reference: angular frequency Omega"),
         ]);
         v
     }

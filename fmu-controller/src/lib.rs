@@ -15,10 +15,10 @@ pub mod blf;
 pub mod config;
 pub mod controller;
 pub mod critic;
+pub mod fmu;
 pub mod mismatch;
 pub mod network;
 pub mod rbf;
-// pub mod fmu;
 
 pub use config::{ConfigError, ControllerConfig};
 pub use controller::{

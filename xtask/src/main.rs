@@ -1,1 +1,143 @@
-fn main() {}
+//! Project workflows as `cargo xtask <verb>`: build and package the FMUs, run every test.
+//!
+//! `cargo xtask fmu` builds the release `cdylib`s and packages `target/fmu/<id>.fmu`. The
+//! `modelDescription.xml` and `documentation/index.html` are taken from the built binary itself
+//! (its `fmi2rsModelDescription`/`fmi2rsDocumentation` exports), so the XML always matches the
+//! code that ships.
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+mod package;
+mod python;
+
+#[derive(Parser)]
+#[command(
+    name = "cargo xtask",
+    about = "Build, package and test the FMUs of this workspace"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Build the FMUs in release mode and package them into target/fmu/*.fmu.
+    Fmu,
+    /// Package the FMUs and simulate the plant for a few seconds (the main job, for now).
+    Demo,
+    /// Run every test: cargo tests, then the cross-tool tests (fmpy, fmutool, libcosim) in a
+    /// local Python venv (.venv, created on first use with pinned versions).
+    Test {
+        /// Skip the Python cross-tool tests.
+        #[arg(long)]
+        no_python: bool,
+    },
+}
+
+/// One FMU crate of the workspace and its model identifier.
+pub struct FmuCrate {
+    /// Cargo package name.
+    pub package: &'static str,
+    /// File stem of the cdylib cargo builds (`lib<stem>.so`).
+    pub lib_stem: &'static str,
+    /// `modelIdentifier` (name of the `.fmu` and of its binary).
+    pub model_identifier: &'static str,
+    /// Files copied into the FMU's `resources/` folder (relative to the workspace root).
+    pub resources: &'static [&'static str],
+}
+
+/// The FMUs this workspace ships.
+pub const FMUS: &[FmuCrate] = &[
+    FmuCrate {
+        package: "fmu-plant",
+        lib_stem: "helicopter_plant",
+        model_identifier: "HelicopterPlant",
+        resources: &[],
+    },
+    FmuCrate {
+        package: "fmu-controller",
+        lib_stem: "learning_controller",
+        model_identifier: "LearningController",
+        resources: &["tests/data/reference/seed42_network.json"],
+    },
+];
+
+/// The workspace root (parent of this crate's manifest dir).
+pub fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("xtask lives inside the workspace")
+        .to_path_buf()
+}
+
+/// Run a command, failing with its command line if it does not succeed.
+pub fn run(cmd: &mut Command) -> Result<()> {
+    let shown = format!("{cmd:?}");
+    eprintln!("+ {shown}");
+    let status = cmd
+        .status()
+        .with_context(|| format!("cannot start {shown}"))?;
+    if !status.success() {
+        bail!("{shown} failed with {status}");
+    }
+    Ok(())
+}
+
+fn cargo() -> Command {
+    let mut c = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
+    c.current_dir(root());
+    c
+}
+
+/// Build and package every FMU; returns the `.fmu` paths.
+pub fn build_fmus() -> Result<Vec<PathBuf>> {
+    let mut build = cargo();
+    build.args(["build", "--release"]);
+    for f in FMUS {
+        build.args(["-p", f.package]);
+    }
+    run(&mut build)?;
+    let out_dir = root().join("target/fmu");
+    std::fs::create_dir_all(&out_dir)?;
+    let mut paths = Vec::new();
+    for f in FMUS {
+        let so = root().join(format!("target/release/lib{}.so", f.lib_stem));
+        let path = package::package_fmu(f, &so, &out_dir)?;
+        eprintln!("packaged {}", path.display());
+        paths.push(path);
+    }
+    Ok(paths)
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Cmd::Fmu => {
+            build_fmus()?;
+        }
+        Cmd::Demo => {
+            build_fmus()?;
+            run(cargo().args([
+                "run",
+                "--release",
+                "--quiet",
+                "-p",
+                "fmu-plant",
+                "--example",
+                "open_loop",
+            ]))?;
+        }
+        Cmd::Test { no_python } => {
+            build_fmus()?;
+            run(cargo().args(["test", "--workspace", "--release"]))?;
+            if !no_python {
+                python::run_tests()?;
+            }
+        }
+    }
+    Ok(())
+}
