@@ -8,7 +8,10 @@ pub mod integrator;
 pub mod model;
 pub mod reference;
 
-pub use helicopter::{Helicopter, HelicopterParams};
+pub use helicopter::{Helicopter, HelicopterParams, HelicopterTerms};
 pub use integrator::{DormandPrince, IntegratorError, IntegratorSettings, StepStats};
 pub use model::ControlAffine;
-pub use reference::{Reference, SinusoidalReference};
+pub use reference::{
+    Channel, DEFAULT_OMEGA, DEFAULT_PSI_AMP, DEFAULT_THETA_AMP, Reference, SinusoidalReference,
+    Wave,
+};

@@ -1,0 +1,211 @@
+//! Reference trajectories `xd(t)` with their exact first and second derivatives.
+//!
+//! The default (DESIGN §3) is θd = Aθ·sin(Ωt), ψd = Aψ·cos(Ωt) with Aθ = 10°, Aψ = 15°,
+//! Ω = 1 rad/s.
+//!
+//! # Bit-level parity with the original
+//!
+//! c4dynamics' `helicopter.reference(t)` computes
+//! `np.array([10 * np.sin(t), 15 * np.cos(t)]) * d2r` with `d2r = np.pi / 180`, i.e. the sine is
+//! scaled by the amplitude *in degrees* and only then converted to radians. `(10·sin t)·d2r`
+//! and `(10·d2r)·sin t` differ by an ulp at about a third of the reference rows, so
+//! [`SinusoidalReference`] keeps each amplitude as `value × scale`: an amplitude that is a
+//! whole number of degrees (exactly `D · (π/180)` after rounding, as
+//! [`DEFAULT_THETA_AMP`] is) is evaluated as `(D·wave)·(π/180)`, any other as `(A·wave)·1`.
+//! The derivatives use `((D·Ω)·cos(Ωt))·(π/180)` and so on, which for Ω = 1 is exactly
+//! c4dynamics' `10 * np.cos(t) * d2r`.
+
+/// Degrees to radians, `π / 180`, as c4dynamics' `d2r = np.pi / 180`.
+pub const DEG_TO_RAD: f64 = std::f64::consts::PI / 180.0;
+
+/// Default pitch amplitude Aθ = 10° in radians (`10 · π/180`).
+pub const DEFAULT_THETA_AMP: f64 = 10.0 * DEG_TO_RAD;
+
+/// Default yaw amplitude Aψ = 15° in radians (`15 · π/180`).
+pub const DEFAULT_PSI_AMP: f64 = 15.0 * DEG_TO_RAD;
+
+/// Default angular frequency Ω of the reference (rad/s).
+pub const DEFAULT_OMEGA: f64 = 1.0;
+
+/// A desired trajectory for the `n` position-like coordinates of a plant.
+pub trait Reference {
+    /// Number of position-like coordinates `n` (length of each output slice).
+    fn positions(&self) -> usize;
+
+    /// Writes `xd(t)`, `ẋd(t)`, `ẍd(t)` into the three slices (each of length
+    /// [`positions`](Self::positions)).
+    fn sample(&self, t: f64, xd: &mut [f64], dxd: &mut [f64], ddxd: &mut [f64]);
+}
+
+/// Waveform of one channel of a [`SinusoidalReference`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wave {
+    /// `A·sin(Ωt)`.
+    Sin,
+    /// `A·cos(Ωt)`.
+    Cos,
+}
+
+/// One channel: a waveform and its amplitude, stored as `coefficient × scale`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Channel {
+    /// Waveform.
+    pub wave: Wave,
+    /// Amplitude in units of `scale` (degrees when `scale` is [`DEG_TO_RAD`]).
+    pub coefficient: f64,
+    /// Unit conversion applied last (`1.0` or [`DEG_TO_RAD`]).
+    pub scale: f64,
+}
+
+impl Channel {
+    /// A channel of amplitude `amplitude` (rad). A whole number of degrees `D` with
+    /// `D · (π/180) == amplitude` is stored as `(D, π/180)` so evaluation follows c4dynamics'
+    /// operation order; any other amplitude as `(amplitude, 1)`.
+    pub fn new(wave: Wave, amplitude: f64) -> Self {
+        let degrees = (amplitude / DEG_TO_RAD).round();
+        if amplitude != 0.0 && degrees.abs() <= 3600.0 && degrees * DEG_TO_RAD == amplitude {
+            Self {
+                wave,
+                coefficient: degrees,
+                scale: DEG_TO_RAD,
+            }
+        } else {
+            Self {
+                wave,
+                coefficient: amplitude,
+                scale: 1.0,
+            }
+        }
+    }
+
+    /// Amplitude in radians (`coefficient · scale`).
+    pub fn amplitude(&self) -> f64 {
+        self.coefficient * self.scale
+    }
+}
+
+/// Sinusoids of a shared angular frequency Ω, one [`Channel`] per position coordinate, with
+/// exact derivatives (`cos` computed directly, never as a shifted `sin`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SinusoidalReference {
+    channels: Vec<Channel>,
+    omega: f64,
+}
+
+impl SinusoidalReference {
+    /// A reference from explicit channels and angular frequency `omega` (rad/s).
+    pub fn new(channels: Vec<Channel>, omega: f64) -> Self {
+        Self { channels, omega }
+    }
+
+    /// The helicopter reference of DESIGN §3: θd = `theta_amp`·sin(Ωt), ψd =
+    /// `psi_amp`·cos(Ωt), amplitudes in rad, Ω = `omega` in rad/s.
+    pub fn helicopter(theta_amp: f64, psi_amp: f64, omega: f64) -> Self {
+        Self::new(
+            vec![
+                Channel::new(Wave::Sin, theta_amp),
+                Channel::new(Wave::Cos, psi_amp),
+            ],
+            omega,
+        )
+    }
+
+    /// The channels, in coordinate order.
+    pub fn channels(&self) -> &[Channel] {
+        &self.channels
+    }
+
+    /// The angular frequency Ω (rad/s).
+    pub fn omega(&self) -> f64 {
+        self.omega
+    }
+}
+
+impl Default for SinusoidalReference {
+    /// [`SinusoidalReference::helicopter`] with [`DEFAULT_THETA_AMP`], [`DEFAULT_PSI_AMP`],
+    /// [`DEFAULT_OMEGA`].
+    fn default() -> Self {
+        Self::helicopter(DEFAULT_THETA_AMP, DEFAULT_PSI_AMP, DEFAULT_OMEGA)
+    }
+}
+
+impl Reference for SinusoidalReference {
+    fn positions(&self) -> usize {
+        self.channels.len()
+    }
+
+    /// # Panics
+    /// If a slice is shorter than [`positions`](Reference::positions).
+    fn sample(&self, t: f64, xd: &mut [f64], dxd: &mut [f64], ddxd: &mut [f64]) {
+        let w = self.omega;
+        let phase = w * t;
+        let (s, c) = (phase.sin(), phase.cos());
+        for (i, ch) in self.channels.iter().enumerate() {
+            let a = ch.coefficient;
+            let aw = a * w;
+            let aww = aw * w;
+            let (x, dx, ddx) = match ch.wave {
+                // d/dt A sin = AΩ cos, d²/dt² = −AΩ² sin
+                Wave::Sin => (a * s, aw * c, -aww * s),
+                // d/dt A cos = −AΩ sin, d²/dt² = −AΩ² cos
+                Wave::Cos => (a * c, -aw * s, -aww * c),
+            };
+            xd[i] = x * ch.scale;
+            dxd[i] = dx * ch.scale;
+            ddxd[i] = ddx * ch.scale;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(r: &SinusoidalReference, t: f64) -> [[f64; 2]; 3] {
+        let mut out = [[0.0; 2]; 3];
+        let [a, b, c] = &mut out;
+        r.sample(t, a, b, c);
+        out
+    }
+
+    #[test]
+    fn default_amplitudes_are_whole_degrees() {
+        assert_eq!(DEFAULT_THETA_AMP, 0.17453292519943295); // 10 * (np.pi / 180) in Python
+        assert_eq!(DEFAULT_PSI_AMP, 0.2617993877991494); // psi_ref at t = 0 in the reference
+        let r = SinusoidalReference::default();
+        assert_eq!(r.channels()[0].coefficient, 10.0);
+        assert_eq!(r.channels()[1].coefficient, 15.0);
+        assert_eq!(r.channels()[0].scale, DEG_TO_RAD);
+        // A non-degree amplitude is kept as given.
+        let other = Channel::new(Wave::Sin, 0.2);
+        assert_eq!((other.coefficient, other.scale), (0.2, 1.0));
+        assert_eq!(Channel::new(Wave::Cos, 0.0).amplitude(), 0.0);
+    }
+
+    #[test]
+    fn values_and_exact_derivatives() {
+        let r = SinusoidalReference::helicopter(0.2, 0.3, 2.0);
+        let t = 0.7;
+        let [x, dx, ddx] = sample(&r, t);
+        let (s, c) = ((2.0 * t).sin(), (2.0 * t).cos());
+        assert_eq!(x, [0.2 * s, 0.3 * c]);
+        assert_eq!(dx, [0.2 * 2.0 * c, -(0.3 * 2.0) * s]);
+        assert_eq!(ddx, [-(0.2 * 4.0) * s, -(0.3 * 4.0) * c]);
+        // Central finite differences agree with the analytic derivatives.
+        let e = 1e-6;
+        let [xp, dxp, _] = sample(&r, t + e);
+        let [xm, dxm, _] = sample(&r, t - e);
+        for i in 0..2 {
+            assert!(((xp[i] - xm[i]) / (2.0 * e) - dx[i]).abs() < 1e-8);
+            assert!(((dxp[i] - dxm[i]) / (2.0 * e) - ddx[i]).abs() < 1e-8);
+        }
+    }
+
+    #[test]
+    fn default_at_zero() {
+        let [x, dx, ddx] = sample(&SinusoidalReference::default(), 0.0);
+        assert_eq!(x, [0.0, DEFAULT_PSI_AMP]);
+        assert_eq!(dx, [DEFAULT_THETA_AMP, -0.0]);
+        assert_eq!(ddx, [-0.0, -DEFAULT_PSI_AMP]);
+    }
+}
