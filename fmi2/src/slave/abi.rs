@@ -7,12 +7,12 @@
 //! (`fmi2Type`, `fmi2StatusKind`) are taken as `c_int`: an out-of-range value must be an error,
 //! not undefined behaviour.
 
+use super::Model;
 use super::describe::ModelMeta;
 use super::fmu_state::{STATE_TAG, SavedState};
 use super::instance::{CallResult, Failure, Instance};
 use super::logger::{Logger, Severity};
 use super::state::Call;
-use super::Model;
 use crate::ffi::*;
 use std::any::Any;
 use std::ffi::{CStr, c_char, c_int};
@@ -285,7 +285,9 @@ pub unsafe fn set_debug_logging<M: Model>(
             inst.check(Call::SetDebugLogging, F)?;
             let cats = slice(categories, n).ok_or_else(|| null_argument(F, "categories"))?;
             let names: Vec<String> = cats.iter().map(|&s| text(s).unwrap_or_default()).collect();
-            let unknown = inst.logger_mut().set_debug_logging(logging_on != fmi2False, &names);
+            let unknown = inst
+                .logger_mut()
+                .set_debug_logging(logging_on != fmi2False, &names);
             if unknown.is_empty() {
                 Ok(Severity::Ok)
             } else {
@@ -810,6 +812,9 @@ mod tests {
             Some(PathBuf::from("/tmp/x/"))
         );
         assert_eq!(resource_path("http://example.org/x"), None);
-        assert_eq!(resource_path("file:///bad%zzpct"), Some(PathBuf::from("/bad%zzpct")));
+        assert_eq!(
+            resource_path("file:///bad%zzpct"),
+            Some(PathBuf::from("/bad%zzpct"))
+        );
     }
 }

@@ -1,8 +1,8 @@
 //! From a model's variable table to its `modelDescription.xml`, GUID and HTML documentation.
 
+use super::Model;
 use super::logger::LOG_CATEGORIES;
 use super::variable::{Access, Variable};
-use super::Model;
 use crate::model_description::write::{causality_str, format_real, variability_str};
 use crate::model_description::{
     Causality, CoSimulation, DefaultExperiment, Initial, LogCategory, ModelDescription,
@@ -136,7 +136,11 @@ pub fn describe<M: Model>(variables: &[Variable<M>]) -> ModelDescription {
                 .iter()
                 .map(|n| {
                     let j = index_of(n).unwrap_or_else(|| {
-                        panic!("{}: {} depends on unknown variable {n:?}", M::MODEL_IDENTIFIER, v.name)
+                        panic!(
+                            "{}: {} depends on unknown variable {n:?}",
+                            M::MODEL_IDENTIFIER,
+                            v.name
+                        )
                     });
                     assert_eq!(
                         variables[j - 1].causality,
@@ -257,9 +261,11 @@ pub fn documentation_html(md: &ModelDescription) -> String {
             !cs.can_be_instantiated_only_once_per_process
         ));
     }
-    h.push_str("<h2>Variables</h2>\n<table>\n<tr><th>name</th><th>value reference</th><th>type</th>\
+    h.push_str(
+        "<h2>Variables</h2>\n<table>\n<tr><th>name</th><th>value reference</th><th>type</th>\
                 <th>causality</th><th>variability</th><th>start</th><th>unit</th>\
-                <th>description</th></tr>\n");
+                <th>description</th></tr>\n",
+    );
     for v in &md.model_variables {
         let (ty, start, unit) = match &v.kind {
             VariableType::Real { start, unit, .. } => (
@@ -279,7 +285,10 @@ pub fn documentation_html(md: &ModelDescription) -> String {
             ),
             VariableType::String { start, .. } => (
                 "String",
-                start.clone().map(|s| format!("\"{s}\"")).unwrap_or_default(),
+                start
+                    .clone()
+                    .map(|s| format!("\"{s}\""))
+                    .unwrap_or_default(),
                 String::new(),
             ),
         };
@@ -304,15 +313,24 @@ pub fn documentation_html(md: &ModelDescription) -> String {
         .map(|u| {
             let name = &md.model_variables[u.index - 1].name;
             match &u.dependencies {
-                None => format!("<li><code>{}</code>: may depend on all inputs</li>", escape(name)),
+                None => format!(
+                    "<li><code>{}</code>: may depend on all inputs</li>",
+                    escape(name)
+                ),
                 Some(d) if d.is_empty() => {
-                    format!("<li><code>{}</code>: no direct feedthrough</li>", escape(name))
+                    format!(
+                        "<li><code>{}</code>: no direct feedthrough</li>",
+                        escape(name)
+                    )
                 }
                 Some(d) => format!(
                     "<li><code>{}</code>: depends directly on {}</li>",
                     escape(name),
                     d.iter()
-                        .map(|i| format!("<code>{}</code>", escape(&md.model_variables[i - 1].name)))
+                        .map(|i| format!(
+                            "<code>{}</code>",
+                            escape(&md.model_variables[i - 1].name)
+                        ))
                         .collect::<Vec<_>>()
                         .join(", ")
                 ),

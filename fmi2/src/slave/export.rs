@@ -14,9 +14,9 @@ macro_rules! export_fmu {
         #[allow(non_snake_case, clippy::missing_safety_doc)]
         pub mod fmi2_exports {
             use super::*;
+            use ::std::ffi::{c_char, c_int};
             use $crate::ffi::*;
             use $crate::slave::abi;
-            use ::std::ffi::{c_char, c_int};
 
             type M = $model;
 

@@ -232,9 +232,10 @@ impl<M: Model> Instance<M> {
     }
 
     fn variable(&self, vr: u32, ty: BaseType, function: &str) -> Result<&Variable<M>, Failure> {
-        let v = self.meta.variables.get(vr as usize).ok_or_else(|| {
-            Failure::reject(format!("{function}: unknown value reference {vr}"))
-        })?;
+        let v =
+            self.meta.variables.get(vr as usize).ok_or_else(|| {
+                Failure::reject(format!("{function}: unknown value reference {vr}"))
+            })?;
         if v.access.base_type() != ty {
             return Err(Failure::reject(format!(
                 "{function}: value reference {vr} is {} of type {:?}, not {ty:?}",
@@ -278,7 +279,10 @@ impl<M: Model> Instance<M> {
     pub fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> CallResult {
         let worst = self.prepare_get("fmi2GetInteger", vrs.len(), values.len())?;
         for (vr, out) in vrs.iter().zip(values.iter_mut()) {
-            match self.variable(*vr, BaseType::Integer, "fmi2GetInteger")?.access {
+            match self
+                .variable(*vr, BaseType::Integer, "fmi2GetInteger")?
+                .access
+            {
                 Access::Integer(get, _) => *out = get(&self.model),
                 _ => unreachable!("type checked by variable()"),
             }
@@ -290,7 +294,10 @@ impl<M: Model> Instance<M> {
     pub fn get_boolean(&mut self, vrs: &[u32], values: &mut [bool]) -> CallResult {
         let worst = self.prepare_get("fmi2GetBoolean", vrs.len(), values.len())?;
         for (vr, out) in vrs.iter().zip(values.iter_mut()) {
-            match self.variable(*vr, BaseType::Boolean, "fmi2GetBoolean")?.access {
+            match self
+                .variable(*vr, BaseType::Boolean, "fmi2GetBoolean")?
+                .access
+            {
                 Access::Boolean(get, _) => *out = get(&self.model),
                 _ => unreachable!("type checked by variable()"),
             }
@@ -303,7 +310,10 @@ impl<M: Model> Instance<M> {
         let worst = self.prepare_get("fmi2GetString", vrs.len(), vrs.len())?;
         let mut strings = Vec::with_capacity(vrs.len());
         for vr in vrs {
-            match self.variable(*vr, BaseType::String, "fmi2GetString")?.access {
+            match self
+                .variable(*vr, BaseType::String, "fmi2GetString")?
+                .access
+            {
                 Access::String(get, _) => {
                     strings.push(super::logger::to_cstring(&get(&self.model)))
                 }

@@ -11,9 +11,18 @@ use std::path::PathBuf;
 
 /// Log categories this runtime declares in `LogCategories` (name, description).
 pub const LOG_CATEGORIES: &[(&str, &str)] = &[
-    ("logEvents", "Initialization, steps that change mode, resets"),
-    ("logStatusWarning", "Messages of calls that return fmi2Warning"),
-    ("logStatusDiscard", "Messages of calls that return fmi2Discard"),
+    (
+        "logEvents",
+        "Initialization, steps that change mode, resets",
+    ),
+    (
+        "logStatusWarning",
+        "Messages of calls that return fmi2Warning",
+    ),
+    (
+        "logStatusDiscard",
+        "Messages of calls that return fmi2Discard",
+    ),
     ("logStatusError", "Messages of calls that return fmi2Error"),
     ("logStatusFatal", "Messages of calls that return fmi2Fatal"),
     ("logAll", "Everything, including model diagnostics"),
