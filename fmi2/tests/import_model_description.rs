@@ -562,3 +562,13 @@ fn check_flags_missing_cosimulation_and_duplicates_in_hand_built_descriptions() 
         "{problems:?}"
     );
 }
+
+#[test]
+fn written_descriptions_read_back_identically() {
+    for file in ["md_full.xml", "md_minimal.xml"] {
+        let md = parse(&data(file)).unwrap();
+        let xml = fmi2::model_description::to_xml(&md);
+        let again = parse(&xml).unwrap_or_else(|e| panic!("{file}: {e}\n{xml}"));
+        assert_eq!(again, md, "{file}:\n{xml}");
+    }
+}

@@ -45,6 +45,11 @@ unsafe impl Send for FmuState {}
 /// means no two threads can call it at once, not even through `&self`. The logger's per-instance
 /// state is behind a mutex, and the shared [`Library`] is `Sync`. (An FMU that keeps per-thread
 /// state would break this; such an FMU does not conform to the standard.)
+///
+/// ```compile_fail
+/// fn assert_sync<T: Sync>() {}
+/// assert_sync::<fmi2::import::Instance>(); // an Instance cannot be shared between threads
+/// ```
 pub struct Instance {
     // Order matters for drop: the FMU instance is freed in `Drop::drop`; then the library
     // reference, then the FMU (which may remove the temporary directory), then the callbacks.

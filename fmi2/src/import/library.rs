@@ -296,14 +296,12 @@ impl Library {
                 // standard defines for it (the type of the `Functions` field it is stored in).
                 // The pointer is copied out of the `Symbol`; it stays valid because `library` is
                 // kept alive in the same `Library` struct and unloaded only when it drops.
-                let symbol =
-                    unsafe { library.get(concat!($name, "\0").as_bytes()) }.map_err(|source| {
-                        ImportError::MissingSymbol {
-                            symbol: $name,
-                            path: path.to_owned(),
-                            source,
-                        }
-                    })?;
+                let symbol = unsafe { library.get(concat!($name, "\0").as_bytes()) };
+                let symbol = symbol.map_err(|source| ImportError::MissingSymbol {
+                    symbol: $name,
+                    path: path.to_owned(),
+                    source,
+                })?;
                 *symbol
             }};
         }
