@@ -1,7 +1,9 @@
 //! Reading modelDescription.xml: the typed result, the defaults, tolerance of legal content,
 //! errors with their positions, and `check`.
 
-use fmi2::model_description::read::{ReadErrorKind, check, effective_initial, parse};
+use fmi2::model_description::read::{
+    ReadErrorKind, check, effective_initial, lint, parse, validate,
+};
 use fmi2::model_description::{Causality, Initial, Variability, VariableType};
 
 fn data(name: &str) -> String {
@@ -570,5 +572,61 @@ fn written_descriptions_read_back_identically() {
         let xml = fmi2::model_description::to_xml(&md);
         let again = parse(&xml).unwrap_or_else(|e| panic!("{file}: {e}\n{xml}"));
         assert_eq!(again, md, "{file}:\n{xml}");
+        assert_eq!(lint(&xml).unwrap(), Vec::<String>::new(), "{file}:\n{xml}");
     }
+}
+
+#[test]
+fn lint_finds_what_the_typed_description_cannot_show() {
+    let lints = lint(&data("md_full.xml")).unwrap();
+    let expect = [
+        "<CoSimulation>: attribute `canInterpolateInputs` is \"1\"; write \"true\" or \"false\"",
+        "<SomeVendorElement>: unknown element inside <fmiModelDescription>",
+        "<ScalarVariable> of variable \"u\": `canHandleMultipleSetPerTimeInstant` is legal but rejected",
+        "<Annotations> of variable \"u\": <Annotations> inside a ScalarVariable",
+        "<Annotations> of variable \"flag\": <Annotations> inside a ScalarVariable",
+        "<Boolean> of variable \"flag\": out of order",
+    ];
+    for e in expect {
+        assert!(
+            lints.iter().any(|l| l.contains(e)),
+            "missing {e:?} in:\n{}",
+            lints.join("\n")
+        );
+    }
+    assert_eq!(lints.len(), expect.len(), "{}", lints.join("\n"));
+    assert!(lints.iter().all(|l| l.starts_with("line ")));
+    assert_eq!(lint(&data("md_minimal.xml")).unwrap(), Vec::<String>::new());
+
+    let xml = r#"<fmiModelDescription fmiVersion="2.0" modelName="M" guid="g" colour="red">
+  <ModelVariables>
+    <ScalarVariable name="a" valueReference="0" causality="output"><Real strat="1"/></ScalarVariable>
+  </ModelVariables>
+  <CoSimulation modelIdentifier="M"/>
+  <ModelStructure><Outputs><Unknown index="1"/></Outputs><InitialUnknowns/></ModelStructure>
+</fmiModelDescription>"#;
+    let lints = lint(xml).unwrap();
+    let expect = [
+        "line 1: <fmiModelDescription>: unknown attribute `colour`",
+        "line 3: <Real> of variable \"a\": unknown attribute `strat`",
+        "line 5: <CoSimulation>: out of order: must come before <ModelVariables>",
+        "line 6: <InitialUnknowns>: empty; the schema needs at least one <Unknown>",
+    ];
+    for e in expect {
+        assert!(
+            lints.iter().any(|l| l.contains(e)),
+            "missing {e:?} in:\n{}",
+            lints.join("\n")
+        );
+    }
+    assert_eq!(lints.len(), expect.len(), "{}", lints.join("\n"));
+
+    // validate = parse + check + lint.
+    let all = validate(xml).unwrap();
+    assert!(
+        all.iter()
+            .any(|p| p.contains("must be listed in ModelStructure/InitialUnknowns"))
+    );
+    assert!(all.iter().any(|p| p.contains("unknown attribute `strat`")));
+    assert!(validate("<fmiModelDescription").is_err());
 }

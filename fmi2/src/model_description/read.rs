@@ -18,6 +18,10 @@
 //! dependencies are kept faithfully: an absent `dependencies` attribute is `None` ("may depend on
 //! all knowns"), `dependencies=""` is `Some(vec![])` ("depends on no known").
 
+mod lint;
+
+pub use lint::{lint, validate};
+
 use std::collections::{HashMap, HashSet};
 use std::fmt;
 
