@@ -1,1 +1,6 @@
-//! Work in progress.
+//! placeholder
+pub mod algorithm;
+pub mod mock;
+pub mod observer;
+pub mod results;
+pub mod slave;

@@ -1,0 +1,1055 @@
+//! The fixed-step master algorithm of DESIGN §5.
+//!
+//! Build a [`Master`] with a [`SystemBuilder`]: add components (any [`Slave`]), connect outputs to
+//! inputs by name, set start values and parameter overrides, choose what to record. `build`
+//! resolves every name to a value reference, orders the connections by the declared
+//! direct-feedthrough dependencies (reporting an algebraic loop with the variables on it) and
+//! preallocates every buffer, so [`Master::run`] makes no name lookup and no heap allocation per
+//! step.
+//!
+//! One run:
+//! 1. `fmi2SetupExperiment` on every slave; start values and overrides set (Instantiated state).
+//! 2. `fmi2EnterInitializationMode`; connected values propagated in topological order;
+//!    `fmi2ExitInitializationMode`.
+//! 3. For k = 0 … N−1 with t_k = t_start + k·h (an integer step count, never accumulated):
+//!    - Gauss–Seidel: propagate the connections stage by stage in dependency order (e.g. plant
+//!      outputs → controller inputs, then controller outputs → plant inputs), record row k, then
+//!      `fmi2DoStep(t_k, h)` on every slave;
+//!    - Jacobi: read every connected output, record row k, set every input, step every slave.
+//! 4. At t_N = t_end: propagate once more (no step) and record the final row.
+//!
+//! A failing call stops the run with a [`MasterError::Slave`] naming the component, the FMI
+//! function, the time, the status and the FMU's last log lines; observers are finished first, so
+//! rows written before the failure are kept.
+
+use std::collections::HashMap;
+use std::fmt;
+use std::time::{Duration, Instant};
+
+use fmi2::model_description::{BaseType, Causality};
+
+use crate::observer::{Column, Grid, Observer};
+use crate::slave::{
+    ModelInfo, Slave, SlaveError, Value, VariableInfo, base_type_name, causality_name,
+};
+
+/// Order in which the master exchanges values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Algorithm {
+    /// Outputs are read and inputs set stage by stage in dependency order, so a slave with
+    /// direct feedthrough sees its inputs at t_k before its outputs at t_k are read (default).
+    #[default]
+    GaussSeidel,
+    /// All connected outputs are read before any input is set: every slave sees the others'
+    /// outputs of the previous communication point.
+    Jacobi,
+}
+
+impl fmt::Display for Algorithm {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Algorithm::GaussSeidel => "gauss-seidel",
+            Algorithm::Jacobi => "jacobi",
+        })
+    }
+}
+
+/// The experiment: start time, stop time, communication step size.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Experiment {
+    /// t_start (s).
+    pub start: f64,
+    /// t_end (s); `stop − start` must be a whole number of steps.
+    pub stop: f64,
+    /// h (s), > 0.
+    pub step: f64,
+    /// Relative tolerance passed to `fmi2SetupExperiment`, if any.
+    pub tolerance: Option<f64>,
+}
+
+/// Relative tolerance when deciding whether a duration is a whole number of steps.
+const GRID_TOLERANCE: f64 = 1e-6;
+
+/// How many whole steps of `step` fit in `duration`, if it is (within 1e-6 of a step) a whole
+/// number of them.
+pub fn whole_steps(duration: f64, step: f64) -> Option<u64> {
+    if !(step > 0.0 && step.is_finite() && duration.is_finite() && duration >= 0.0) {
+        return None;
+    }
+    let n = (duration / step).round();
+    ((duration / step - n).abs() <= GRID_TOLERANCE && n <= u64::MAX as f64).then_some(n as u64)
+}
+
+impl Experiment {
+    /// The communication grid, or an error if the times are not finite, the step is not
+    /// positive, or `stop − start` is not a whole number of steps.
+    pub fn grid(&self) -> Result<Grid, MasterError> {
+        let bad = |m: String| Err(MasterError::Experiment(m));
+        if !(self.start.is_finite() && self.stop.is_finite()) {
+            return bad(format!(
+                "start time {} and stop time {} must be finite",
+                self.start, self.stop
+            ));
+        }
+        if !(self.step > 0.0 && self.step.is_finite()) {
+            return bad(format!(
+                "step size {} must be positive and finite",
+                self.step
+            ));
+        }
+        if self.stop < self.start {
+            return bad(format!(
+                "stop time {} is before start time {}",
+                self.stop, self.start
+            ));
+        }
+        match whole_steps(self.stop - self.start, self.step) {
+            Some(steps) => Ok(Grid {
+                start: self.start,
+                step: self.step,
+                steps,
+            }),
+            None => bad(format!(
+                "stop time − start time = {} is not a whole number of steps of {} s",
+                self.stop - self.start,
+                self.step
+            )),
+        }
+    }
+}
+
+/// Why a system could not be built or a run failed.
+#[derive(Debug, thiserror::Error)]
+pub enum MasterError {
+    /// Two components with one name.
+    #[error("duplicate component name {0:?}")]
+    DuplicateComponent(String),
+    /// A name that is not a component of the system.
+    #[error("unknown component {name:?} (components: {known})")]
+    UnknownComponent {
+        /// The name given.
+        name: String,
+        /// The components there are, comma-separated.
+        known: String,
+    },
+    /// A name that is not a variable of the component.
+    #[error("component {component:?} ({model}) has no variable {variable:?}")]
+    UnknownVariable {
+        /// Component.
+        component: String,
+        /// Its model name.
+        model: String,
+        /// The name given.
+        variable: String,
+    },
+    /// A connection that cannot be made (types, causalities, an input connected twice).
+    #[error("connection {from} → {to}: {reason}")]
+    BadConnection {
+        /// `component.variable` of the source.
+        from: String,
+        /// `component.variable` of the target.
+        to: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// A start value or override that cannot be applied.
+    #[error("cannot set {target} = {value}: {reason}")]
+    BadStartValue {
+        /// `component.variable`.
+        target: String,
+        /// The value.
+        value: String,
+        /// Why.
+        reason: String,
+    },
+    /// A cycle of connections through direct feedthrough (Gauss–Seidel cannot order it).
+    #[error(
+        "algebraic loop: {} (each output depends directly on the input before it; break the \
+         loop, or use the Jacobi algorithm, which delays every connection by one step)",
+        cycle.join(" → ")
+    )]
+    AlgebraicLoop {
+        /// The variables around the loop, `component.variable`, starting and ending at the same
+        /// output.
+        cycle: Vec<String>,
+    },
+    /// Bad experiment settings.
+    #[error("experiment: {0}")]
+    Experiment(String),
+    /// A slave call failed during the run.
+    #[error("component {component:?}: {error} (at t = {time:?} s)")]
+    Slave {
+        /// Component name.
+        component: String,
+        /// Simulation time of the failure.
+        time: f64,
+        /// The failed call.
+        error: SlaveError,
+    },
+    /// An observer could not write.
+    #[error("writing results: {0}")]
+    Observer(#[from] std::io::Error),
+}
+
+/// A variable of a component, resolved to indices.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct VarRef {
+    /// Index of the component in the system.
+    pub component: usize,
+    /// Index of the variable in the component's [`ModelInfo::variables`].
+    pub variable: usize,
+}
+
+/// A connection from an output to an input.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Connection {
+    /// The output.
+    pub from: VarRef,
+    /// The input.
+    pub to: VarRef,
+}
+
+struct Component {
+    name: String,
+    slave: Box<dyn Slave>,
+}
+
+/// Assembles a system: components, connections, start values and recorded variables.
+#[derive(Default)]
+pub struct SystemBuilder {
+    components: Vec<Component>,
+    connections: Vec<Connection>,
+    start_values: Vec<(VarRef, Value)>,
+    recorded: Option<Vec<VarRef>>,
+}
+
+impl SystemBuilder {
+    /// An empty system.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Add a component named `name`; returns its index.
+    pub fn add_component(
+        &mut self,
+        name: impl Into<String>,
+        slave: Box<dyn Slave>,
+    ) -> Result<usize, MasterError> {
+        let name = name.into();
+        if self.components.iter().any(|c| c.name == name) {
+            return Err(MasterError::DuplicateComponent(name));
+        }
+        self.components.push(Component { name, slave });
+        Ok(self.components.len() - 1)
+    }
+
+    /// The index of the component named `name`.
+    pub fn component_index(&self, name: &str) -> Result<usize, MasterError> {
+        self.components
+            .iter()
+            .position(|c| c.name == name)
+            .ok_or_else(|| MasterError::UnknownComponent {
+                name: name.to_owned(),
+                known: self
+                    .components
+                    .iter()
+                    .map(|c| c.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })
+    }
+
+    /// The model of component `index`.
+    pub fn model_info(&self, index: usize) -> &ModelInfo {
+        self.components[index].slave.model_info()
+    }
+
+    /// Names of the components, in order.
+    pub fn component_names(&self) -> Vec<&str> {
+        self.components.iter().map(|c| c.name.as_str()).collect()
+    }
+
+    /// Resolve `component`.`variable`.
+    pub fn resolve(&self, component: &str, variable: &str) -> Result<VarRef, MasterError> {
+        let c = self.component_index(component)?;
+        let info = self.model_info(c);
+        let v = info
+            .index_of(variable)
+            .ok_or_else(|| MasterError::UnknownVariable {
+                component: component.to_owned(),
+                model: info.model_name.clone(),
+                variable: variable.to_owned(),
+            })?;
+        Ok(VarRef {
+            component: c,
+            variable: v,
+        })
+    }
+
+    fn var(&self, r: VarRef) -> &VariableInfo {
+        &self.model_info(r.component).variables[r.variable]
+    }
+
+    fn label(&self, r: VarRef) -> String {
+        format!("{}.{}", self.components[r.component].name, self.var(r).name)
+    }
+
+    /// Connect output `from_component.from_variable` to input `to_component.to_variable`.
+    /// Both must have the same base type (Real, Integer or Boolean); an input takes at most one
+    /// connection.
+    pub fn connect(
+        &mut self,
+        from_component: &str,
+        from_variable: &str,
+        to_component: &str,
+        to_variable: &str,
+    ) -> Result<(), MasterError> {
+        let from = self.resolve(from_component, from_variable)?;
+        let to = self.resolve(to_component, to_variable)?;
+        let bad = |reason: String| MasterError::BadConnection {
+            from: self.label(from),
+            to: self.label(to),
+            reason,
+        };
+        let (fv, tv) = (self.var(from), self.var(to));
+        if fv.causality != Causality::Output {
+            return Err(bad(format!(
+                "the source {} is a {}, not an output",
+                self.label(from),
+                causality_name(fv.causality)
+            )));
+        }
+        if tv.causality != Causality::Input {
+            return Err(bad(format!(
+                "the target {} is a {}, not an input",
+                self.label(to),
+                causality_name(tv.causality)
+            )));
+        }
+        if fv.base_type != tv.base_type {
+            return Err(bad(format!(
+                "type mismatch: {} is {}, {} is {}",
+                self.label(from),
+                base_type_name(fv.base_type),
+                self.label(to),
+                base_type_name(tv.base_type)
+            )));
+        }
+        if fv.base_type == BaseType::String {
+            return Err(bad("String connections are not supported".into()));
+        }
+        if from.component == to.component {
+            return Err(bad(
+                "a component cannot be connected to itself (it would be an algebraic loop \
+                 or a hidden delay)"
+                    .into(),
+            ));
+        }
+        if let Some(c) = self.connections.iter().find(|c| c.to == to) {
+            return Err(bad(format!(
+                "the input is already connected to {}",
+                self.label(c.from)
+            )));
+        }
+        self.connections.push(Connection { from, to });
+        Ok(())
+    }
+
+    /// Set `component.variable` to `value` before initialization (a start value or parameter
+    /// override; a later call for the same variable replaces an earlier one). The value must have
+    /// the variable's base type, and the variable must be settable before initialization (an
+    /// input, a parameter, or a variable with `initial` exact/approx).
+    pub fn set_start(
+        &mut self,
+        component: &str,
+        variable: &str,
+        value: Value,
+    ) -> Result<(), MasterError> {
+        let r = self.resolve(component, variable)?;
+        let v = self.var(r);
+        let bad = |reason: String| MasterError::BadStartValue {
+            target: self.label(r),
+            value: value.to_string(),
+            reason,
+        };
+        if v.base_type != value.base_type() {
+            return Err(bad(format!(
+                "{} is {}, the value is {}",
+                self.label(r),
+                base_type_name(v.base_type),
+                base_type_name(value.base_type())
+            )));
+        }
+        if !v.settable_before_init() {
+            return Err(bad(format!(
+                "{} is a {} computed by the FMU; only inputs, parameters and variables with a \
+                 start value (initial exact or approx) can be set",
+                self.label(r),
+                causality_name(v.causality)
+            )));
+        }
+        self.start_values.retain(|(t, _)| *t != r);
+        self.start_values.push((r, value));
+        Ok(())
+    }
+
+    /// Record exactly these variables (`component.variable` pairs), in this order.
+    pub fn record(&mut self, variables: &[(&str, &str)]) -> Result<(), MasterError> {
+        let mut refs = Vec::with_capacity(variables.len());
+        for (c, v) in variables {
+            let r = self.resolve(c, v)?;
+            if self.var(r).base_type == BaseType::String {
+                return Err(MasterError::BadStartValue {
+                    target: self.label(r),
+                    value: String::new(),
+                    reason: "String variables cannot be recorded".into(),
+                });
+            }
+            refs.push(r);
+        }
+        self.recorded = Some(refs);
+        Ok(())
+    }
+
+    /// Resolve every name, order the connections and preallocate the buffers.
+    ///
+    /// Without a [`record`](Self::record) call, every output (Real, Integer, Boolean) of every
+    /// component is recorded, components in order, variables in declaration order.
+    pub fn build(self, algorithm: Algorithm) -> Result<Master, MasterError> {
+        let recorded = match &self.recorded {
+            Some(r) => r.clone(),
+            None => self
+                .components
+                .iter()
+                .enumerate()
+                .flat_map(|(c, comp)| {
+                    comp.slave
+                        .model_info()
+                        .variables
+                        .iter()
+                        .enumerate()
+                        .filter(|(_, v)| {
+                            v.causality == Causality::Output && v.base_type != BaseType::String
+                        })
+                        .map(move |(v, _)| VarRef {
+                            component: c,
+                            variable: v,
+                        })
+                })
+                .collect(),
+        };
+        let order = match topological_stages(&self) {
+            Ok(stages) => Order::Staged(stages),
+            Err(cycle) => match algorithm {
+                Algorithm::GaussSeidel => return Err(MasterError::AlgebraicLoop { cycle }),
+                Algorithm::Jacobi => {
+                    log::warn!(
+                        "algebraic loop {} is broken by the Jacobi algorithm's one-step delay; \
+                         initialization propagates it only once",
+                        cycle.join(" → ")
+                    );
+                    Order::Cyclic
+                }
+            },
+        };
+        let mut buffers = Buffers::default();
+        let all: Vec<usize> = (0..self.connections.len()).collect();
+        let init_stages: Vec<Stage> = match &order {
+            Order::Staged(stages) => stages
+                .iter()
+                .map(|s| Stage::new(&self, s, &mut buffers))
+                .collect(),
+            Order::Cyclic => vec![Stage::new(&self, &all, &mut buffers)],
+        };
+        let step_stages = match algorithm {
+            Algorithm::GaussSeidel => None,
+            Algorithm::Jacobi => Some(Stage::new(&self, &all, &mut buffers)),
+        };
+        let record = RecordPlan::new(&self, &recorded);
+        let columns = recorded
+            .iter()
+            .map(|&r| Column {
+                component: self.components[r.component].name.clone(),
+                variable: self.var(r).name.clone(),
+                base_type: self.var(r).base_type,
+            })
+            .collect();
+        let start_values = self
+            .start_values
+            .iter()
+            .map(|(r, v)| (r.component, self.var(*r).value_reference, v.clone()))
+            .collect();
+        let connection_labels = self
+            .connections
+            .iter()
+            .map(|c| (self.label(c.from), self.label(c.to)))
+            .collect();
+        Ok(Master {
+            algorithm,
+            components: self.components,
+            start_values,
+            stages: init_stages,
+            jacobi: step_stages,
+            record,
+            columns,
+            buffers,
+            connection_labels,
+        })
+    }
+}
+
+enum Order {
+    Staged(Vec<Vec<usize>>),
+    Cyclic,
+}
+
+/// Group the connections into stages: a connection's source output depends (by direct
+/// feedthrough) only on inputs set by connections of earlier stages. Returns the variables of a
+/// cycle if there is one.
+fn topological_stages(sys: &SystemBuilder) -> Result<Vec<Vec<usize>>, Vec<String>> {
+    let conns = &sys.connections;
+    // The connection feeding each input.
+    let feeding: HashMap<VarRef, usize> =
+        conns.iter().enumerate().map(|(i, c)| (c.to, i)).collect();
+    // deps[i]: connections whose targets the source of connection i depends on.
+    let deps: Vec<Vec<usize>> = conns
+        .iter()
+        .map(|c| {
+            sys.model_info(c.from.component)
+                .feedthrough_inputs(c.from.variable)
+                .into_iter()
+                .filter_map(|input| {
+                    feeding
+                        .get(&VarRef {
+                            component: c.from.component,
+                            variable: input,
+                        })
+                        .copied()
+                })
+                .collect()
+        })
+        .collect();
+    // Depth-first search for the level of each connection, with cycle detection.
+    #[derive(Clone, Copy, PartialEq)]
+    enum Mark {
+        New,
+        Open,
+        Done(usize),
+    }
+    let mut mark = vec![Mark::New; conns.len()];
+    fn visit(
+        i: usize,
+        deps: &[Vec<usize>],
+        mark: &mut [Mark],
+        path: &mut Vec<usize>,
+    ) -> Result<usize, Vec<usize>> {
+        match mark[i] {
+            Mark::Done(l) => return Ok(l),
+            Mark::Open => {
+                let at = path.iter().position(|&p| p == i).unwrap_or(0);
+                return Err(path[at..].to_vec());
+            }
+            Mark::New => {}
+        }
+        mark[i] = Mark::Open;
+        path.push(i);
+        let mut level = 0;
+        for &d in &deps[i] {
+            level = level.max(visit(d, deps, mark, path)? + 1);
+        }
+        path.pop();
+        mark[i] = Mark::Done(level);
+        Ok(level)
+    }
+    let mut stages: Vec<Vec<usize>> = Vec::new();
+    for i in 0..conns.len() {
+        let mut path = Vec::new();
+        match visit(i, &deps, &mut mark, &mut path) {
+            Ok(l) => {
+                if stages.len() <= l {
+                    stages.resize(l + 1, Vec::new());
+                }
+            }
+            Err(cycle) => {
+                // cycle = [c_a, c_b, …] where c_a depends on c_b, …: walk it in the direction
+                // of the data flow: … → c_b.from → c_b.to ⇒ c_a.from → c_a.to ⇒ …
+                let mut names: Vec<String> = Vec::new();
+                for &c in cycle.iter().rev() {
+                    names.push(sys.label(conns[c].from));
+                    names.push(sys.label(conns[c].to));
+                }
+                if let Some(first) = names.first().cloned() {
+                    names.push(first);
+                }
+                return Err(names);
+            }
+        }
+    }
+    for (i, m) in mark.iter().enumerate() {
+        if let Mark::Done(l) = m {
+            stages[*l].push(i);
+        }
+    }
+    Ok(stages)
+}
+
+/// Typed scratch buffers shared by all stages.
+#[derive(Default)]
+struct Buffers {
+    real: Vec<f64>,
+    integer: Vec<i32>,
+    boolean: Vec<bool>,
+}
+
+impl Buffers {
+    /// Reserve `n` slots of type `ty`; returns the offset of the first.
+    fn alloc(&mut self, ty: BaseType, n: usize) -> usize {
+        fn grow<T: Clone>(v: &mut Vec<T>, n: usize, zero: T) -> usize {
+            let at = v.len();
+            v.resize(at + n, zero);
+            at
+        }
+        match ty {
+            BaseType::Real => grow(&mut self.real, n, 0.0),
+            BaseType::Integer => grow(&mut self.integer, n, 0),
+            BaseType::Boolean => grow(&mut self.boolean, n, false),
+            BaseType::String => unreachable!("String connections are refused by connect"),
+        }
+    }
+}
+
+/// One batched get (or set) of a component: value references and a slice of a typed buffer.
+struct Batch {
+    component: usize,
+    ty: BaseType,
+    vrs: Vec<u32>,
+    offset: usize,
+}
+
+/// Connections exchanged together: every get, then every set.
+struct Stage {
+    gets: Vec<Batch>,
+    sets: Vec<Batch>,
+    /// (source index, target index) into the typed buffers, per type.
+    copies: Vec<(BaseType, usize, usize)>,
+}
+
+impl Stage {
+    fn new(sys: &SystemBuilder, conns: &[usize], buffers: &mut Buffers) -> Stage {
+        let mut gets: Vec<Batch> = Vec::new();
+        let mut sets: Vec<Batch> = Vec::new();
+        let mut copies = Vec::new();
+        // Group by (component, type), keeping first-seen order.
+        let mut get_slot: HashMap<VarRef, (usize, usize)> = HashMap::new();
+        let group = |batches: &mut Vec<Batch>, r: VarRef, ty: BaseType| -> (usize, usize) {
+            let vr = sys.var(r).value_reference;
+            let b = match batches
+                .iter()
+                .position(|b| b.component == r.component && b.ty == ty)
+            {
+                Some(b) => b,
+                None => {
+                    batches.push(Batch {
+                        component: r.component,
+                        ty,
+                        vrs: Vec::new(),
+                        offset: 0,
+                    });
+                    batches.len() - 1
+                }
+            };
+            batches[b].vrs.push(vr);
+            (b, batches[b].vrs.len() - 1)
+        };
+        let mut get_pos = Vec::new();
+        let mut set_pos = Vec::new();
+        for &i in conns {
+            let c = sys.connections[i];
+            let ty = sys.var(c.from).base_type;
+            let g = match get_slot.get(&c.from) {
+                Some(&g) => g,
+                None => {
+                    let g = group(&mut gets, c.from, ty);
+                    get_slot.insert(c.from, g);
+                    g
+                }
+            };
+            let s = group(&mut sets, c.to, ty);
+            get_pos.push(g);
+            set_pos.push((s, ty));
+        }
+        for b in gets.iter_mut().chain(sets.iter_mut()) {
+            b.offset = buffers.alloc(b.ty, b.vrs.len());
+        }
+        for (&(gb, gi), &((sb, si), ty)) in get_pos.iter().zip(&set_pos) {
+            copies.push((ty, gets[gb].offset + gi, sets[sb].offset + si));
+        }
+        Stage { gets, sets, copies }
+    }
+}
+
+/// Which variables to record and where each goes in the row.
+struct RecordPlan {
+    batches: Vec<Batch>,
+    buffers: Buffers,
+    /// Per column: type and index into `buffers`.
+    columns: Vec<(BaseType, usize)>,
+    row: Vec<f64>,
+}
+
+impl RecordPlan {
+    fn new(sys: &SystemBuilder, recorded: &[VarRef]) -> RecordPlan {
+        let mut batches: Vec<Batch> = Vec::new();
+        let mut at = Vec::new();
+        for &r in recorded {
+            let ty = sys.var(r).base_type;
+            let b = match batches
+                .iter()
+                .position(|b| b.component == r.component && b.ty == ty)
+            {
+                Some(b) => b,
+                None => {
+                    batches.push(Batch {
+                        component: r.component,
+                        ty,
+                        vrs: Vec::new(),
+                        offset: 0,
+                    });
+                    batches.len() - 1
+                }
+            };
+            batches[b].vrs.push(sys.var(r).value_reference);
+            at.push((b, batches[b].vrs.len() - 1));
+        }
+        let mut buffers = Buffers::default();
+        for b in &mut batches {
+            b.offset = buffers.alloc(b.ty, b.vrs.len());
+        }
+        let columns = at
+            .iter()
+            .map(|&(b, i)| (batches[b].ty, batches[b].offset + i))
+            .collect();
+        RecordPlan {
+            batches,
+            buffers,
+            columns,
+            row: vec![0.0; recorded.len()],
+        }
+    }
+}
+
+/// What a finished run reports.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunSummary {
+    /// Communication steps taken (N).
+    pub steps: u64,
+    /// The grid.
+    pub grid: Grid,
+    /// Wall time of initialization plus stepping.
+    pub wall_time: Duration,
+}
+
+/// A built system, ready to run once.
+pub struct Master {
+    algorithm: Algorithm,
+    components: Vec<Component>,
+    start_values: Vec<(usize, u32, Value)>,
+    /// Gauss–Seidel stages in dependency order (also used for initialization).
+    stages: Vec<Stage>,
+    /// The single stage of the Jacobi algorithm, if chosen.
+    jacobi: Option<Stage>,
+    record: RecordPlan,
+    columns: Vec<Column>,
+    buffers: Buffers,
+    connection_labels: Vec<(String, String)>,
+}
+
+impl fmt::Debug for Master {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Master")
+            .field("algorithm", &self.algorithm)
+            .field(
+                "components",
+                &self.components.iter().map(|c| &c.name).collect::<Vec<_>>(),
+            )
+            .field("connections", &self.connection_labels)
+            .field("columns", &self.columns)
+            .finish()
+    }
+}
+
+/// A failed call of component `c` at time `t`.
+fn fail(
+    components: &[Component],
+    c: usize,
+    time: f64,
+) -> impl FnOnce(SlaveError) -> MasterError + '_ {
+    move |error| MasterError::Slave {
+        component: components[c].name.clone(),
+        time,
+        error,
+    }
+}
+
+fn exchange(
+    components: &mut [Component],
+    buffers: &mut Buffers,
+    stage: &Stage,
+    time: f64,
+    gets: bool,
+    sets: bool,
+) -> Result<(), MasterError> {
+    if gets {
+        for b in &stage.gets {
+            let s = &mut components[b.component].slave;
+            let n = b.vrs.len();
+            let r = match b.ty {
+                BaseType::Real => s.get_real(&b.vrs, &mut buffers.real[b.offset..b.offset + n]),
+                BaseType::Integer => {
+                    s.get_integer(&b.vrs, &mut buffers.integer[b.offset..b.offset + n])
+                }
+                BaseType::Boolean => {
+                    s.get_boolean(&b.vrs, &mut buffers.boolean[b.offset..b.offset + n])
+                }
+                BaseType::String => Ok(()),
+            };
+            r.map_err(fail(components, b.component, time))?;
+        }
+        for &(ty, from, to) in &stage.copies {
+            match ty {
+                BaseType::Real => buffers.real[to] = buffers.real[from],
+                BaseType::Integer => buffers.integer[to] = buffers.integer[from],
+                BaseType::Boolean => buffers.boolean[to] = buffers.boolean[from],
+                BaseType::String => {}
+            }
+        }
+    }
+    if sets {
+        for b in &stage.sets {
+            let s = &mut components[b.component].slave;
+            let n = b.vrs.len();
+            let r = match b.ty {
+                BaseType::Real => s.set_real(&b.vrs, &buffers.real[b.offset..b.offset + n]),
+                BaseType::Integer => {
+                    s.set_integer(&b.vrs, &buffers.integer[b.offset..b.offset + n])
+                }
+                BaseType::Boolean => {
+                    s.set_boolean(&b.vrs, &buffers.boolean[b.offset..b.offset + n])
+                }
+                BaseType::String => Ok(()),
+            };
+            r.map_err(fail(components, b.component, time))?;
+        }
+    }
+    Ok(())
+}
+
+impl Master {
+    /// The recorded columns, in row order.
+    pub fn columns(&self) -> &[Column] {
+        &self.columns
+    }
+
+    /// The algorithm chosen at build time.
+    pub fn algorithm(&self) -> Algorithm {
+        self.algorithm
+    }
+
+    /// Names of the components, in order.
+    pub fn component_names(&self) -> Vec<&str> {
+        self.components.iter().map(|c| c.name.as_str()).collect()
+    }
+
+    /// The connections as `(from, to)` labels, in declaration order.
+    pub fn connections(&self) -> &[(String, String)] {
+        &self.connection_labels
+    }
+
+    /// Number of Gauss–Seidel stages (connections exchanged together).
+    pub fn stage_count(&self) -> usize {
+        self.stages.len()
+    }
+
+    /// Run the experiment, reporting rows to `observers`. On failure the observers are finished
+    /// (flushed) before the error is returned.
+    pub fn run(
+        &mut self,
+        experiment: &Experiment,
+        observers: &mut [&mut dyn Observer],
+    ) -> Result<RunSummary, MasterError> {
+        let grid = experiment.grid()?;
+        let started = Instant::now();
+        for o in observers.iter_mut() {
+            o.start(&self.columns, &grid)?;
+        }
+        let result = self.run_inner(experiment, &grid, observers);
+        let mut finish_error = None;
+        for o in observers.iter_mut() {
+            if let Err(e) = o.finish() {
+                finish_error.get_or_insert(e);
+            }
+        }
+        result?;
+        if let Some(e) = finish_error {
+            return Err(e.into());
+        }
+        Ok(RunSummary {
+            steps: grid.steps,
+            grid,
+            wall_time: started.elapsed(),
+        })
+    }
+
+    fn record(
+        &mut self,
+        k: u64,
+        time: f64,
+        observers: &mut [&mut dyn Observer],
+    ) -> Result<(), MasterError> {
+        if !observers.iter().any(|o| o.wants(k)) {
+            return Ok(());
+        }
+        let plan = &mut self.record;
+        for b in &plan.batches {
+            let s = &mut self.components[b.component].slave;
+            let n = b.vrs.len();
+            let r = match b.ty {
+                BaseType::Real => {
+                    s.get_real(&b.vrs, &mut plan.buffers.real[b.offset..b.offset + n])
+                }
+                BaseType::Integer => {
+                    s.get_integer(&b.vrs, &mut plan.buffers.integer[b.offset..b.offset + n])
+                }
+                BaseType::Boolean => {
+                    s.get_boolean(&b.vrs, &mut plan.buffers.boolean[b.offset..b.offset + n])
+                }
+                BaseType::String => Ok(()),
+            };
+            r.map_err(fail(&self.components, b.component, time))?;
+        }
+        for (slot, &(ty, i)) in plan.row.iter_mut().zip(&plan.columns) {
+            *slot = match ty {
+                BaseType::Real => plan.buffers.real[i],
+                BaseType::Integer => plan.buffers.integer[i] as f64,
+                BaseType::Boolean => f64::from(u8::from(plan.buffers.boolean[i])),
+                BaseType::String => f64::NAN,
+            };
+        }
+        for o in observers.iter_mut() {
+            if o.wants(k) {
+                o.record(k, time, &plan.row)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Propagate the connections at t_k and record row k (order per algorithm).
+    fn communicate(
+        &mut self,
+        k: u64,
+        time: f64,
+        observers: &mut [&mut dyn Observer],
+    ) -> Result<(), MasterError> {
+        match &self.jacobi {
+            None => {
+                for stage in &self.stages {
+                    exchange(
+                        &mut self.components,
+                        &mut self.buffers,
+                        stage,
+                        time,
+                        true,
+                        true,
+                    )?;
+                }
+                self.record(k, time, observers)
+            }
+            Some(stage) => {
+                exchange(
+                    &mut self.components,
+                    &mut self.buffers,
+                    stage,
+                    time,
+                    true,
+                    false,
+                )?;
+                self.record(k, time, observers)?;
+                let stage = self.jacobi.as_ref().expect("jacobi stage");
+                exchange(
+                    &mut self.components,
+                    &mut self.buffers,
+                    stage,
+                    time,
+                    false,
+                    true,
+                )
+            }
+        }
+    }
+
+    fn run_inner(
+        &mut self,
+        experiment: &Experiment,
+        grid: &Grid,
+        observers: &mut [&mut dyn Observer],
+    ) -> Result<(), MasterError> {
+        let t0 = grid.start;
+        let stop = grid.end();
+        for c in 0..self.components.len() {
+            self.components[c]
+                .slave
+                .setup_experiment(t0, Some(stop), experiment.tolerance)
+                .map_err(fail(&self.components, c, t0))?;
+        }
+        for (c, vr, value) in &self.start_values {
+            self.components[*c]
+                .slave
+                .set_value(*vr, value)
+                .map_err(fail(&self.components, *c, t0))?;
+        }
+        for c in 0..self.components.len() {
+            self.components[c]
+                .slave
+                .enter_initialization_mode()
+                .map_err(fail(&self.components, c, t0))?;
+        }
+        for stage in &self.stages {
+            exchange(
+                &mut self.components,
+                &mut self.buffers,
+                stage,
+                t0,
+                true,
+                true,
+            )?;
+        }
+        for c in 0..self.components.len() {
+            self.components[c]
+                .slave
+                .exit_initialization_mode()
+                .map_err(fail(&self.components, c, t0))?;
+        }
+        let h = grid.step;
+        for k in 0..grid.steps {
+            let t = grid.time(k);
+            self.communicate(k, t, observers)?;
+            for c in 0..self.components.len() {
+                self.components[c]
+                    .slave
+                    .do_step(t, h)
+                    .map_err(fail(&self.components, c, t))?;
+            }
+            for o in observers.iter_mut() {
+                o.step_done(k);
+            }
+        }
+        self.communicate(grid.steps, stop, observers)?;
+        for c in 0..self.components.len() {
+            self.components[c]
+                .slave
+                .terminate()
+                .map_err(fail(&self.components, c, stop))?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,426 @@
+//! The master algorithm (DESIGN §5) on in-process mock slaves.
+
+use std::cell::RefCell;
+use std::rc::Rc;
+
+use orchestrator::algorithm::{Algorithm, Experiment, MasterError, SystemBuilder};
+use orchestrator::mock::{CallLog, MockSlave};
+use orchestrator::results::{CsvWriter, TimeSeries};
+use orchestrator::slave::Value;
+
+const K: f64 = 2.0;
+
+/// x' = u, no direct feedthrough, x(0) = 1. Real vrs: 0 = u, 1 = x.
+fn plant(log: &CallLog, name: &str) -> MockSlave {
+    MockSlave::builder(name)
+        .input("u", 0.0)
+        .typed_output("x", Value::Real(1.0))
+        .build(log, |_| {}, |r, _t, h| r[1] += h * r[0])
+}
+
+/// u = −gain·x_in, direct feedthrough. Real vrs: 0 = x_in, 1 = u, 2 = gain.
+fn controller(log: &CallLog, name: &str, deps: Option<&[&str]>) -> MockSlave {
+    MockSlave::builder(name)
+        .input("x_in", 0.0)
+        .output("u", deps)
+        .parameter("gain", Value::Real(K))
+        .build(log, |r| r[1] = -r[2] * r[0], |_, _, _| {})
+}
+
+fn loop_system(log: &CallLog) -> SystemBuilder {
+    let mut b = SystemBuilder::new();
+    b.add_component("plant", Box::new(plant(log, "plant")))
+        .unwrap();
+    b.add_component("ctrl", Box::new(controller(log, "ctrl", Some(&["x_in"]))))
+        .unwrap();
+    b.connect("plant", "x", "ctrl", "x_in").unwrap();
+    b.connect("ctrl", "u", "plant", "u").unwrap();
+    b
+}
+
+fn experiment(stop: f64, step: f64) -> Experiment {
+    Experiment {
+        start: 0.0,
+        stop,
+        step,
+        tolerance: None,
+    }
+}
+
+fn new_log() -> CallLog {
+    Rc::new(RefCell::new(Vec::new()))
+}
+
+fn run_series(b: SystemBuilder, alg: Algorithm, exp: &Experiment) -> TimeSeries {
+    let mut master = b.build(alg).unwrap();
+    let mut ts = TimeSeries::new();
+    master.run(exp, &mut [&mut ts]).unwrap();
+    ts
+}
+
+#[test]
+fn gauss_seidel_orders_by_feedthrough_and_steps_after_exchange() {
+    let log = new_log();
+    let mut b = SystemBuilder::new();
+    // Declare the controller first and connect in "wrong" order: the master must still read the
+    // plant before the controller.
+    b.add_component("ctrl", Box::new(controller(&log, "ctrl", Some(&["x_in"]))))
+        .unwrap();
+    b.add_component("plant", Box::new(plant(&log, "plant")))
+        .unwrap();
+    b.connect("ctrl", "u", "plant", "u").unwrap();
+    b.connect("plant", "x", "ctrl", "x_in").unwrap();
+    let mut master = b.build(Algorithm::GaussSeidel).unwrap();
+    assert_eq!(master.stage_count(), 2);
+    let mut ts = TimeSeries::new();
+    master.run(&experiment(0.2, 0.1), &mut [&mut ts]).unwrap();
+    let calls = log.borrow();
+    let step0 = calls
+        .iter()
+        .position(|c| c == "ctrl:fmi2DoStep(0.0,0.1)")
+        .unwrap();
+    let step1 = calls
+        .iter()
+        .position(|c| c == "ctrl:fmi2DoStep(0.1,0.1)")
+        .unwrap();
+    let between: Vec<&str> = calls[step0 + 1..step1].iter().map(String::as_str).collect();
+    assert_eq!(
+        between,
+        [
+            "plant:fmi2DoStep(0.0,0.1)",
+            "plant:fmi2GetReal(x)",
+            "ctrl:fmi2SetReal(x_in)",
+            "ctrl:fmi2GetReal(u)",
+            "plant:fmi2SetReal(u)",
+            // recording: every output of every component, components in order
+            "ctrl:fmi2GetReal(u)",
+            "plant:fmi2GetReal(x)",
+        ]
+    );
+    // Initialization: setup, start values, enter, propagate, exit.
+    let enter = calls
+        .iter()
+        .position(|c| c == "plant:fmi2EnterInitializationMode")
+        .unwrap();
+    let exit = calls
+        .iter()
+        .position(|c| c == "ctrl:fmi2ExitInitializationMode")
+        .unwrap();
+    assert!(
+        calls[..enter]
+            .iter()
+            .any(|c| c == "ctrl:fmi2SetupExperiment")
+    );
+    assert!(
+        calls[enter..exit]
+            .iter()
+            .any(|c| c == "ctrl:fmi2SetReal(x_in)")
+    );
+    assert!(
+        calls[enter..exit]
+            .iter()
+            .any(|c| c == "plant:fmi2SetReal(u)")
+    );
+    assert!(calls.last().unwrap().ends_with("fmi2Terminate"));
+}
+
+#[test]
+fn gauss_seidel_and_jacobi_give_their_exact_recurrences() {
+    let (h, n) = (0.1, 20u64);
+    let exp = experiment(n as f64 * h, h);
+    let gs = run_series(loop_system(&new_log()), Algorithm::GaussSeidel, &exp);
+    let jac = run_series(loop_system(&new_log()), Algorithm::Jacobi, &exp);
+    assert_eq!(gs.len(), n as usize + 1);
+    assert_eq!(jac.len(), n as usize + 1);
+    let gx = gs.column("plant.x").unwrap();
+    let gu = gs.column("ctrl.u").unwrap();
+    let jx = jac.column("plant.x").unwrap();
+    let ju = jac.column("ctrl.u").unwrap();
+    // Gauss–Seidel: u_k = −K x_k, x_{k+1} = x_k + h u_k.
+    let mut x = 1.0;
+    for k in 0..=n as usize {
+        assert_eq!(gx[k], x, "GS x at k = {k}");
+        assert_eq!(gu[k], -K * x, "GS u at k = {k}");
+        x += h * (-K * x);
+    }
+    // Jacobi: the controller's output is read before its input is updated:
+    // u_k = −K x_{k−1} (u_0 from the initialization, = −K x_0), x_{k+1} = x_k + h u_k.
+    let (mut x_prev, mut x) = (1.0, 1.0);
+    for k in 0..=n as usize {
+        assert_eq!(jx[k], x, "Jacobi x at k = {k}");
+        assert_eq!(ju[k], -K * x_prev, "Jacobi u at k = {k}");
+        let next = x + h * (-K * x_prev);
+        x_prev = x;
+        x = next;
+    }
+    let max_diff = gx
+        .iter()
+        .zip(&jx)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        max_diff > 1e-3,
+        "Jacobi and Gauss–Seidel must differ, got {max_diff}"
+    );
+}
+
+#[test]
+fn time_is_an_integer_step_count_and_the_final_row_is_at_t_end() {
+    let log = new_log();
+    let exp = experiment(1.0, 0.1);
+    let ts = run_series(loop_system(&log), Algorithm::GaussSeidel, &exp);
+    assert_eq!(ts.len(), 11);
+    for (k, &t) in ts.times.iter().enumerate() {
+        assert_eq!(t, k as f64 * 0.1);
+    }
+    assert_eq!(*ts.times.last().unwrap(), 1.0); // accumulated t += 0.1 would give 0.9999999999999999
+    let steps: Vec<String> = log
+        .borrow()
+        .iter()
+        .filter(|c| c.starts_with("plant:fmi2DoStep"))
+        .cloned()
+        .collect();
+    assert_eq!(steps.len(), 10, "no fmi2DoStep at t_end");
+    assert_eq!(steps[3], format!("plant:fmi2DoStep({:?},0.1)", 3.0 * 0.1));
+    assert_eq!(steps[9], format!("plant:fmi2DoStep({:?},0.1)", 9.0 * 0.1));
+    // Final row: the connections were propagated at t_end (u_N = −K x_N).
+    let x = ts.column("plant.x").unwrap();
+    let u = ts.column("ctrl.u").unwrap();
+    assert_eq!(u[10], -K * x[10]);
+}
+
+#[test]
+fn algebraic_loop_is_reported_with_its_variables() {
+    let log = new_log();
+    let mut b = SystemBuilder::new();
+    b.add_component("c1", Box::new(controller(&log, "c1", Some(&["x_in"]))))
+        .unwrap();
+    b.add_component("c2", Box::new(controller(&log, "c2", Some(&["x_in"]))))
+        .unwrap();
+    b.connect("c1", "u", "c2", "x_in").unwrap();
+    b.connect("c2", "u", "c1", "x_in").unwrap();
+    let err = b.build(Algorithm::GaussSeidel).unwrap_err();
+    let MasterError::AlgebraicLoop { cycle } = &err else {
+        panic!("expected an algebraic loop, got {err}");
+    };
+    for v in ["c1.u", "c2.x_in", "c2.u", "c1.x_in"] {
+        assert!(cycle.iter().any(|c| c == v), "{v} missing from {cycle:?}");
+    }
+    assert_eq!(cycle.first(), cycle.last());
+    let msg = err.to_string();
+    assert!(msg.contains("algebraic loop"), "{msg}");
+    assert!(msg.contains("c1.u → c2.x_in"), "{msg}");
+}
+
+#[test]
+fn absent_dependencies_mean_feedthrough_from_every_input_and_empty_means_none() {
+    let log = new_log();
+    // Absent: may depend on every input → a loop.
+    let mut b = SystemBuilder::new();
+    b.add_component("c1", Box::new(controller(&log, "c1", None)))
+        .unwrap();
+    b.add_component("c2", Box::new(controller(&log, "c2", None)))
+        .unwrap();
+    b.connect("c1", "u", "c2", "x_in").unwrap();
+    b.connect("c2", "u", "c1", "x_in").unwrap();
+    assert!(matches!(
+        b.build(Algorithm::GaussSeidel),
+        Err(MasterError::AlgebraicLoop { .. })
+    ));
+    // Empty on one side: no loop.
+    let mut b = SystemBuilder::new();
+    b.add_component("c1", Box::new(controller(&log, "c1", Some(&[]))))
+        .unwrap();
+    b.add_component("c2", Box::new(controller(&log, "c2", None)))
+        .unwrap();
+    b.connect("c1", "u", "c2", "x_in").unwrap();
+    b.connect("c2", "u", "c1", "x_in").unwrap();
+    let master = b.build(Algorithm::GaussSeidel).unwrap();
+    assert_eq!(master.stage_count(), 2);
+    // Jacobi accepts a loop (the one-step delay breaks it).
+    let mut b = SystemBuilder::new();
+    b.add_component("c1", Box::new(controller(&log, "c1", None)))
+        .unwrap();
+    b.add_component("c2", Box::new(controller(&log, "c2", None)))
+        .unwrap();
+    b.connect("c1", "u", "c2", "x_in").unwrap();
+    b.connect("c2", "u", "c1", "x_in").unwrap();
+    assert!(b.build(Algorithm::Jacobi).is_ok());
+}
+
+#[test]
+fn a_failure_mid_run_names_component_function_time_status_and_keeps_rows() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("out.csv");
+    let log = new_log();
+    let mut b = SystemBuilder::new();
+    b.add_component(
+        "plant",
+        Box::new(plant(&log, "plant").fail_at("fmi2DoStep", 0.5)),
+    )
+    .unwrap();
+    b.add_component("ctrl", Box::new(controller(&log, "ctrl", Some(&["x_in"]))))
+        .unwrap();
+    b.connect("plant", "x", "ctrl", "x_in").unwrap();
+    b.connect("ctrl", "u", "plant", "u").unwrap();
+    let mut master = b.build(Algorithm::GaussSeidel).unwrap();
+    let mut writer = CsvWriter::create(&csv, 1).unwrap();
+    let err = master
+        .run(&experiment(1.0, 0.1), &mut [&mut writer])
+        .unwrap_err();
+    let msg = err.to_string();
+    for want in [
+        "\"plant\"",
+        "fmi2DoStep",
+        "fmi2Error",
+        "t = 0.5",
+        "mock failure",
+    ] {
+        assert!(msg.contains(want), "{want:?} missing from {msg}");
+    }
+    match &err {
+        MasterError::Slave {
+            component,
+            time,
+            error,
+        } => {
+            assert_eq!(component, "plant");
+            assert_eq!(*time, 0.5);
+            assert_eq!(error.function, "fmi2DoStep");
+        }
+        other => panic!("unexpected {other}"),
+    }
+    drop(writer);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines[0], "time,plant.x,ctrl.u");
+    // Rows k = 0..=5 were recorded (row 5 before the failing step at t = 0.5).
+    assert_eq!(lines.len(), 1 + 6, "{text}");
+    assert!(lines[6].starts_with("0.5,"));
+}
+
+#[test]
+fn csv_has_full_precision_rows_at_the_output_interval_and_at_t_end() {
+    let mut out = Vec::new();
+    {
+        let mut master = loop_system(&new_log())
+            .build(Algorithm::GaussSeidel)
+            .unwrap();
+        let mut writer = CsvWriter::new(&mut out, 3);
+        master
+            .run(&experiment(1.0, 0.1), &mut [&mut writer])
+            .unwrap();
+    }
+    let text = String::from_utf8(out).unwrap();
+    let times: Vec<f64> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(times, [0.0, 3.0 * 0.1, 6.0 * 0.1, 9.0 * 0.1, 1.0]);
+    // Round trip: the printed numbers parse back to the exact values.
+    let row: Vec<f64> = text
+        .lines()
+        .nth(2)
+        .unwrap()
+        .split(',')
+        .map(|f| f.parse().unwrap())
+        .collect();
+    let mut x: f64 = 1.0;
+    for _ in 0..3 {
+        x += 0.1 * (-K * x);
+    }
+    assert_eq!(row[1], x);
+}
+
+#[test]
+fn start_values_and_overrides_are_checked_and_applied_before_initialization() {
+    let log = new_log();
+    let mut b = loop_system(&log);
+    b.set_start("ctrl", "gain", Value::Real(3.0)).unwrap();
+    b.set_start("plant", "u", Value::Real(0.5)).unwrap();
+    let e = b.set_start("ctrl", "gain", Value::Integer(3)).unwrap_err();
+    assert!(e.to_string().contains("Real"), "{e}");
+    let e = b.set_start("ctrl", "u", Value::Real(1.0)).unwrap_err();
+    assert!(e.to_string().contains("output"), "{e}");
+    let e = b.set_start("ctrl", "nope", Value::Real(1.0)).unwrap_err();
+    assert!(matches!(e, MasterError::UnknownVariable { .. }), "{e}");
+    let ts = run_series(b, Algorithm::GaussSeidel, &experiment(0.1, 0.1));
+    assert_eq!(ts.column("ctrl.u").unwrap()[0], -3.0);
+    let calls = log.borrow();
+    let set = calls
+        .iter()
+        .position(|c| c == "ctrl:fmi2SetReal(gain)")
+        .unwrap();
+    let setup = calls
+        .iter()
+        .position(|c| c == "ctrl:fmi2SetupExperiment")
+        .unwrap();
+    let enter = calls
+        .iter()
+        .position(|c| c == "ctrl:fmi2EnterInitializationMode")
+        .unwrap();
+    assert!(setup < set && set < enter);
+}
+
+#[test]
+fn bad_connections_and_experiments_are_refused_with_names() {
+    let log = new_log();
+    let mut b = SystemBuilder::new();
+    b.add_component("plant", Box::new(plant(&log, "plant")))
+        .unwrap();
+    b.add_component("ctrl", Box::new(controller(&log, "ctrl", None)))
+        .unwrap();
+    let e = b.connect("plant", "xx", "ctrl", "x_in").unwrap_err();
+    assert!(e.to_string().contains("\"xx\""), "{e}");
+    let e = b.connect("plant", "x", "nobody", "x_in").unwrap_err();
+    assert!(e.to_string().contains("nobody"), "{e}");
+    let e = b.connect("ctrl", "x_in", "plant", "u").unwrap_err();
+    assert!(e.to_string().contains("not an output"), "{e}");
+    b.connect("plant", "x", "ctrl", "x_in").unwrap();
+    let e = b.connect("ctrl", "u", "ctrl", "x_in").unwrap_err();
+    assert!(e.to_string().contains("ctrl.x_in"), "{e}");
+    assert!(
+        b.add_component("ctrl", Box::new(plant(&log, "p2")))
+            .is_err()
+    );
+    let mut master = b.build(Algorithm::GaussSeidel).unwrap();
+    let e = master.run(&experiment(1.05, 0.1), &mut []).unwrap_err();
+    assert!(e.to_string().contains("whole number of steps"), "{e}");
+    let e = master.run(&experiment(1.0, 0.0), &mut []).unwrap_err();
+    assert!(e.to_string().contains("step size"), "{e}");
+}
+
+#[test]
+fn integer_and_boolean_connections_are_exchanged() {
+    let log = new_log();
+    let mut b = SystemBuilder::new();
+    b.add_component(
+        "src",
+        Box::new(
+            MockSlave::builder("src")
+                .typed_output("n", Value::Integer(7))
+                .typed_output("flag", Value::Boolean(true))
+                .build(&log, |_| {}, |_, _, _| {}),
+        ),
+    )
+    .unwrap();
+    b.add_component(
+        "dst",
+        Box::new(
+            MockSlave::builder("dst")
+                .typed_input("n_in", Value::Integer(0))
+                .typed_input("flag_in", Value::Boolean(false))
+                .build(&log, |_| {}, |_, _, _| {}),
+        ),
+    )
+    .unwrap();
+    b.connect("src", "n", "dst", "n_in").unwrap();
+    b.connect("src", "flag", "dst", "flag_in").unwrap();
+    let e = b.connect("src", "n", "dst", "flag_in").unwrap_err();
+    assert!(e.to_string().contains("type mismatch"), "{e}");
+    b.record(&[("dst", "n_in"), ("dst", "flag_in"), ("src", "n")])
+        .unwrap();
+    let ts = run_series(b, Algorithm::GaussSeidel, &experiment(0.2, 0.1));
+    assert_eq!(ts.row(0), [7.0, 1.0, 7.0]);
+}
