@@ -8,8 +8,10 @@
 //!   [`export_fmu!`] macro that emits every `fmi2*` C symbol.
 //! - [`import`]: the master side: open a `.fmu`, parse its description, load its binary and drive
 //!   instances through a safe API.
+//! - [`testing`]: open the `cdylib` of a test build as an FMU (for FMU crates' tests).
 
 pub mod ffi;
 pub mod import;
 pub mod model_description;
 pub mod slave;
+pub mod testing;

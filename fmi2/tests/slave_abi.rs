@@ -473,7 +473,8 @@ fn step_sizes_and_communication_points_are_checked() {
     assert_eq!(f.step(5.0, 0.1), fmi2Status::fmi2Error);
     assert!(f.last_message().contains("differs from the FMU's time 0"));
     // Accumulated and k*h communication points both pass.
-    let h = 0.0099999999999999985;
+    // The step size fmpy passes for a nominal 0.01 (one ulp below).
+    let h = 0.01f64.next_down();
     let mut t = 0.0;
     for k in 0..1000 {
         assert_eq!(
@@ -645,7 +646,7 @@ fn randomized_call_sequences_follow_the_state_table() {
                         let h = [0.1, 0.0, 11.0][next(3) as usize];
                         let r = f.step(t, h);
                         let want = match (st, h) {
-                            (St::Stepping, h) if h == 0.0 => fmi2Error,
+                            (St::Stepping, 0.0) => fmi2Error,
                             (St::Stepping, _) if u_nan => {
                                 st = St::Error;
                                 fmi2Error

@@ -226,7 +226,7 @@ impl Model for Plant {
     fn do_step(&mut self, t: f64, h: f64, _ctx: &Context) -> Result<(), ModelError> {
         self.check_finite()?;
         let plant = Helicopter {
-            params: self.params.clone(),
+            params: self.params,
         };
         let (u, tau) = (self.u, self.tau);
         let mut x = self.x;

@@ -1,0 +1,100 @@
+//! Support for FMU crates' own tests: open the `cdylib` that cargo just built for the test run
+//! as an FMU, without packaging (`cargo test` alone must be enough to test an FMU through its C
+//! ABI and our importer).
+
+use crate::import::{Fmu, ImportError, LIBRARY_EXTENSION, PLATFORM};
+use std::path::{Path, PathBuf};
+
+/// The directory cargo builds libraries into for the running test (`target/<profile>`), found
+/// from the test executable (`target/<profile>/deps/<test>`).
+pub fn profile_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("the test executable has a path");
+    let deps = exe.parent().expect("test executables live in target/<profile>/deps");
+    deps.parent()
+        .expect("target/<profile> exists")
+        .to_path_buf()
+}
+
+/// An FMU made from the test build: `modelDescription.xml` = `xml`, the binary
+/// `target/<profile>/lib<lib_stem>.so` as `binaries/<platform>/<model_identifier>.so`, and
+/// `resources` in `resources/`. Zipped into a temporary `.fmu` and opened with [`Fmu::open`],
+/// so it is extracted (and later removed) exactly like a shipped FMU.
+pub fn fmu_from_cdylib(
+    lib_stem: &str,
+    model_identifier: &str,
+    xml: &str,
+    resources: &[&Path],
+) -> Result<Fmu, ImportError> {
+    use std::io::Write;
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source: std::io::Error| ImportError::Io { path, source }
+    };
+    let dir = tempfile::tempdir().map_err(io(&std::env::temp_dir()))?;
+    let fmu_path = dir.path().join(format!("{model_identifier}.fmu"));
+    let lib = profile_dir().join(format!("lib{lib_stem}.{LIBRARY_EXTENSION}"));
+    check_fresh(&lib, lib_stem)?;
+    let binary = std::fs::read(&lib).map_err(io(&lib))?;
+    let file = std::fs::File::create(&fmu_path).map_err(io(&fmu_path))?;
+    let mut zip = zip::ZipWriter::new(file);
+    let opts = zip::write::SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Stored)
+        .unix_permissions(0o755);
+    let zerr = |e: zip::result::ZipError| std::io::Error::other(e.to_string());
+    let mut add = |name: String, data: &[u8]| -> std::io::Result<()> {
+        zip.start_file(name, opts).map_err(zerr)?;
+        zip.write_all(data)
+    };
+    add("modelDescription.xml".into(), xml.as_bytes()).map_err(io(&fmu_path))?;
+    add(
+        format!("binaries/{PLATFORM}/{model_identifier}.{LIBRARY_EXTENSION}"),
+        &binary,
+    )
+    .map_err(io(&fmu_path))?;
+    for r in resources {
+        let data = std::fs::read(r).map_err(io(r))?;
+        let name = r.file_name().expect("resource files have names").to_string_lossy();
+        add(format!("resources/{name}"), &data).map_err(io(r))?;
+    }
+    zip.finish().map_err(zerr).map_err(io(&fmu_path))?;
+    Fmu::open(&fmu_path)
+}
+
+/// `cargo test` builds a package's rlib for the test binary but not its cdylib, so the shared
+/// library may be missing or older than the code under test: refuse it with the command that
+/// fixes it (`cargo xtask test` builds the cdylibs first).
+fn check_fresh(lib: &Path, lib_stem: &str) -> Result<(), ImportError> {
+    let stale = |why: String| ImportError::Io {
+        path: lib.to_path_buf(),
+        source: std::io::Error::other(format!(
+            "{why}; build it first with `cargo build{} -p <the FMU crate>` (cargo xtask test \
+             does this)",
+            if profile_dir().ends_with("release") { " --release" } else { "" }
+        )),
+    };
+    let so_time = std::fs::metadata(lib)
+        .and_then(|m| m.modified())
+        .map_err(|_| stale(format!("{} does not exist", lib.display())))?;
+    let deps = profile_dir().join("deps");
+    let prefix = format!("lib{lib_stem}-");
+    let newest_rlib = std::fs::read_dir(&deps)
+        .map_err(|source| ImportError::Io {
+            path: deps.clone(),
+            source,
+        })?
+        .filter_map(Result::ok)
+        .filter(|e| {
+            let n = e.file_name().to_string_lossy().into_owned();
+            (n.starts_with(&prefix) || n == format!("lib{lib_stem}.rlib")) && n.ends_with(".rlib")
+        })
+        .filter_map(|e| e.metadata().and_then(|m| m.modified()).ok())
+        .max();
+    match newest_rlib {
+        // Both come from one rustc run when fresh, seconds apart at most.
+        Some(rlib_time) if rlib_time > so_time + std::time::Duration::from_secs(30) => Err(stale(format!(
+            "{} is older than the code under test",
+            lib.display()
+        ))),
+        _ => Ok(()),
+    }
+}

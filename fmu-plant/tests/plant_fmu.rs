@@ -1,0 +1,225 @@
+//! HelicopterPlant through its C ABI and our importer (the cdylib of this test build, opened as
+//! an FMU): the contract of DESIGN §4.1 and the robustness contract of §4.
+
+use dynamics::{DormandPrince, Helicopter, HelicopterParams, IntegratorSettings};
+use fmi2::import::{ErrorStatus, Fmu, Instance, Status};
+use helicopter_plant::fmi2_exports::meta;
+
+fn fmu() -> Fmu {
+    let xml = meta().xml.to_str().unwrap();
+    fmi2::testing::fmu_from_cdylib("helicopter_plant", "HelicopterPlant", xml, &[]).unwrap()
+}
+
+struct Plant {
+    fmu: Fmu,
+    inst: Instance,
+}
+
+impl Plant {
+    fn new(name: &str) -> Plant {
+        let fmu = fmu();
+        let inst = fmu.instantiate(name, false).unwrap();
+        Plant { fmu, inst }
+    }
+    fn vr(&self, name: &str) -> u32 {
+        self.fmu.value_reference(name).unwrap()
+    }
+    fn set(&mut self, name: &str, v: f64) -> Result<Status, fmi2::import::FmiError> {
+        let vr = self.vr(name);
+        self.inst.set_real(&[vr], &[v])
+    }
+    fn init(&mut self) {
+        self.inst.setup_experiment(None, 0.0, None).unwrap();
+        self.inst.enter_initialization_mode().unwrap();
+        self.inst.exit_initialization_mode().unwrap();
+    }
+    fn state(&self) -> [f64; 4] {
+        let vrs: Vec<u32> = ["theta", "psi", "dtheta", "dpsi"]
+            .iter()
+            .map(|n| self.vr(n))
+            .collect();
+        let mut x = [0.0; 4];
+        self.inst.get_real(&vrs, &mut x).unwrap();
+        x
+    }
+}
+
+#[test]
+fn a_step_equals_the_model_integrated_in_process_bit_for_bit() {
+    let mut p = Plant::new("plant");
+    p.set("theta", 0.1).unwrap();
+    p.set("dpsi", -0.2).unwrap();
+    p.set("M", 1.1).unwrap();
+    p.set("Dp", 0.02).unwrap();
+    p.set("Vp", 2.5).unwrap();
+    p.set("Vy", -1.5).unwrap();
+    p.set("tau_y", 0.001).unwrap();
+    p.init();
+
+    let plant = Helicopter {
+        params: HelicopterParams {
+            m: 1.1,
+            dp: 0.02,
+            ..HelicopterParams::default()
+        },
+    };
+    let mut x = [0.1, 0.0, 0.0, -0.2];
+    let (u, tau) = ([2.5, -1.5], [0.0, 0.001]);
+    let h = 0.002;
+    for k in 0..500 {
+        let t = k as f64 * h;
+        p.inst.do_step(t, h, true).unwrap();
+        DormandPrince::<4>::new(IntegratorSettings::default())
+            .unwrap()
+            .integrate(|_, x| plant.derivative(x, &u, &tau), t, &mut x, h)
+            .unwrap();
+    }
+    assert_eq!(p.state(), x);
+    assert!(x[0] != 0.1 && x.iter().all(|v| v.is_finite()));
+}
+
+#[test]
+fn the_description_declares_the_interface_of_design_4_1() {
+    let fmu = fmu();
+    let md = fmu.model_description();
+    let cs = md.co_simulation.as_ref().unwrap();
+    assert!(cs.can_handle_variable_communication_step_size);
+    assert!(cs.can_get_and_set_fmu_state && cs.can_serialize_fmu_state);
+    assert!(!cs.can_be_instantiated_only_once_per_process && !cs.needs_execution_tool);
+    for out in &md.model_structure.outputs {
+        assert_eq!(out.dependencies, Some(vec![]), "no direct feedthrough");
+    }
+    let names: Vec<&str> = md.model_variables.iter().map(|v| v.name.as_str()).collect();
+    for n in [
+        "Vp", "Vy", "tau_p", "tau_y", "theta", "psi", "dtheta", "dpsi", "Jp", "Jy", "Dp", "Dy",
+        "Kpp", "Kpy", "Kyp", "Kyy", "Lcm", "M", "g", "max_step", "rtol", "atol",
+    ] {
+        assert!(names.contains(&n), "{n} missing");
+    }
+    assert!(md.model_structure.initial_unknowns.is_empty());
+}
+
+#[test]
+fn a_non_finite_input_is_an_error_with_a_message_and_the_state_is_kept() {
+    let mut p = Plant::new("nan");
+    p.init();
+    p.set("Vp", 1.0).unwrap();
+    p.inst.do_step(0.0, 0.01, true).unwrap();
+    let before = p.state();
+    assert!(matches!(p.set("Vy", f64::INFINITY), Ok(Status::Warning)));
+    let err = p.inst.do_step(0.01, 0.01, true).unwrap_err();
+    assert_eq!(err.status, ErrorStatus::Error);
+    let text = err.to_string();
+    assert!(text.contains("input Vy = inf is not finite"), "{text}");
+    assert_eq!(p.state(), before);
+}
+
+#[test]
+fn a_step_needing_too_many_internal_steps_is_discarded_instead_of_hanging() {
+    let mut p = Plant::new("long");
+    let vr = p.vr("max_internal_steps");
+    p.inst.set_integer(&[vr], &[1000]).unwrap();
+    p.init();
+    let err = p.inst.do_step(0.0, 1e6, true).unwrap_err();
+    assert_eq!(err.status, ErrorStatus::Discard);
+    assert!(err.to_string().contains("1000"), "{err}");
+    assert_eq!(p.state(), [0.0; 4]);
+    assert_eq!(p.inst.last_successful_time().unwrap(), 0.0);
+}
+
+#[test]
+fn bad_parameters_fail_initialization_naming_the_variable() {
+    let fmu = fmu();
+    for (name, value, needle) in [
+        ("M", -1.0, "M"),
+        ("Jp", 0.0, "Jp"),
+        ("max_step", 0.0, "max_step"),
+        ("g", f64::NAN, "g"),
+        ("theta", f64::NAN, "theta"),
+    ] {
+        let inst = fmu.instantiate("bad", false).unwrap();
+        let mut p = Plant {
+            fmu: fmu.clone(),
+            inst,
+        };
+        let _ = p.set(name, value);
+        p.inst.enter_initialization_mode().unwrap();
+        let err = p.inst.exit_initialization_mode().unwrap_err();
+        assert_eq!(err.status, ErrorStatus::Error);
+        let text = err.to_string();
+        assert!(text.contains(needle), "{name}: {text}");
+    }
+}
+
+#[test]
+fn extreme_finite_inputs_never_give_silent_nan() {
+    let mut p = Plant::new("extreme");
+    p.init();
+    p.set("Vp", 1e300).unwrap();
+    match p.inst.do_step(0.0, 0.01, true) {
+        Ok(_) => assert!(p.state().iter().all(|v| v.is_finite())),
+        Err(e) => assert!(!e.to_string().is_empty()),
+    }
+}
+
+#[test]
+fn state_save_restore_and_bytes_reproduce_the_outputs() {
+    let mut p = Plant::new("state");
+    p.set("Vp", 3.0).unwrap();
+    p.set("Vy", 20.0).unwrap();
+    p.init();
+    for k in 0..100 {
+        p.inst.do_step(k as f64 * 0.01, 0.01, true).unwrap();
+    }
+    let s = p.inst.get_fmu_state().unwrap();
+    let bytes = p.inst.serialize_fmu_state(&s).unwrap();
+    let run = |p: &mut Plant| {
+        for k in 100..200 {
+            p.inst.do_step(k as f64 * 0.01, 0.01, true).unwrap();
+        }
+        p.state()
+    };
+    let first = run(&mut p);
+    p.inst.set_fmu_state(&s).unwrap();
+    assert_eq!(run(&mut p), first);
+    let s2 = p.inst.deserialize_fmu_state(&bytes).unwrap();
+    p.inst.set_fmu_state(&s2).unwrap();
+    assert_eq!(run(&mut p), first);
+    assert!(p.inst.deserialize_fmu_state(&bytes[..10]).is_err());
+}
+
+#[test]
+fn two_instances_in_one_process_step_independently() {
+    let fmu = fmu();
+    let vp = fmu.value_reference("Vp").unwrap();
+    let theta = fmu.value_reference("theta").unwrap();
+    let alone = {
+        let mut a = fmu.instantiate("alone", false).unwrap();
+        a.enter_initialization_mode().unwrap();
+        a.exit_initialization_mode().unwrap();
+        a.set_real(&[vp], &[5.0]).unwrap();
+        for k in 0..100 {
+            a.do_step(k as f64 * 0.01, 0.01, true).unwrap();
+        }
+        let mut v = [0.0];
+        a.get_real(&[theta], &mut v).unwrap();
+        v[0]
+    };
+    let mut a = fmu.instantiate("a", false).unwrap();
+    let mut b = fmu.instantiate("b", false).unwrap();
+    for i in [&mut a, &mut b] {
+        i.enter_initialization_mode().unwrap();
+        i.exit_initialization_mode().unwrap();
+    }
+    a.set_real(&[vp], &[5.0]).unwrap();
+    b.set_real(&[vp], &[-7.0]).unwrap();
+    for k in 0..100 {
+        a.do_step(k as f64 * 0.01, 0.01, true).unwrap();
+        b.do_step(k as f64 * 0.01, 0.01, true).unwrap();
+    }
+    let mut v = [0.0];
+    a.get_real(&[theta], &mut v).unwrap();
+    assert_eq!(v[0], alone);
+    b.get_real(&[theta], &mut v).unwrap();
+    assert_ne!(v[0], alone);
+}
