@@ -20,7 +20,8 @@
 //!   `gamma1 = Jy + M * Lcm**2 * cos(θ)**2`; the code below keeps that association.
 //! - `x**2` is libm `pow(x, 2.0)` in both Python and numpy scalars, which is *not* always
 //!   `x * x` (glibc's `pow` is not correctly rounded: about 1 in 1000 squares differ by an ulp);
-//!   [`square_as_pow`] reproduces it cheaply.
+//!   [`square_as_pow`] reproduces it cheaply. (In this model the squares only enter small terms,
+//!   so such an ulp is almost always absorbed; matching `pow` makes sure it always is.)
 //! - `G @ u` on a 2×2 matrix goes through OpenBLAS `dgemv`; with the reference stack (numpy
 //!   2.4, scipy-openblas 0.3.31, AVX-512 x86-64) each row is `fma(G[i][0], u[0], G[i][1]*u[1])`
 //!   (measured bit-exactly on 20 000 random cases), so [`Helicopter::derivative`] does that.
@@ -218,9 +219,9 @@ pub struct HelicopterTerms {
 /// The 2-DOF helicopter as a [`ControlAffine`] plant: n = 2 (θ, ψ), m = 2 (Vp, Vy).
 ///
 /// Besides the generic trait (which works on nalgebra's dynamic vectors), it has fixed-size,
-/// allocation-free methods for hot loops: [`terms`](Self::terms), [`drift_array`]
-/// (Self::drift_array), [`input_matrix_array`](Self::input_matrix_array) and
-/// [`derivative`](Self::derivative).
+/// allocation-free methods for hot loops: [`terms`](Self::terms),
+/// [`drift_array`](Self::drift_array), [`input_matrix_array`](Self::input_matrix_array),
+/// [`derivative`](Self::derivative) and [`integrate`](Self::integrate).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Helicopter {
     /// The physical parameters.

@@ -26,7 +26,7 @@
 //! `t = K₁a₁; t = fma(K₀,a₀,t); t = fma(K₂,a₂,t); t = fma(K₃,a₃,t); y += t`, then a remaining
 //! pair as `y += fma(K₀,a₀,K₁a₁)` and a remaining single stage as `y += K₀a₀` (measured
 //! bit-exactly for every length 1–7). The RMS norm's `x·x` is a sequential FMA chain, as
-//! OpenBLAS `ddot` does for short vectors. [`combine`] and [`rms_norm`] reproduce those
+//! OpenBLAS `ddot` does for short vectors. The private `combine` and `rms_norm` reproduce those
 //! orders, so the helicopter's 4-state integration matches scipy bit for bit (checked against
 //! `tests/data/rk45_vectors.csv`). Other state sizes use the same order for every component,
 //! which is just as accurate but not claimed to match scipy's bits.

@@ -2,6 +2,12 @@
 //! helicopter, reference trajectories, and an embedded Dormand–Prince 5(4) integrator.
 //!
 //! Nothing here knows about FMI: the FMU crates bind these types to the FMI runtime.
+//!
+//! Parity with the original Python (c4dynamics helicopter + scipy `solve_ivp(RK45)` per
+//! 1 ms step) is bit-for-bit on the reference stack; see the module docs of [`helicopter`],
+//! [`reference`](mod@reference) and [`integrator`] for the operation orders this relies on.
+
+#![warn(missing_docs)]
 
 pub mod helicopter;
 pub mod integrator;

@@ -100,12 +100,18 @@ fn first_call_from_rest_takes_two_internal_steps() {
 #[test]
 fn integrated_slope_at_start_matches_f_plus_g_u() {
     let heli = Helicopter::default();
-    let mut dp = DormandPrince::<4>::default();
     let x0 = [0.0; 4];
     let end = |h: f64| {
         let mut x = x0;
-        heli.integrate(&mut dp.clone(), 0.0, &mut x, &U0, &[0.0, 0.0], h)
-            .unwrap();
+        heli.integrate(
+            &mut DormandPrince::default(),
+            0.0,
+            &mut x,
+            &U0,
+            &[0.0, 0.0],
+            h,
+        )
+        .unwrap();
         x
     };
     let h = 1e-5;
@@ -132,11 +138,4 @@ fn integrated_slope_at_start_matches_f_plus_g_u() {
     let x1 = end(1e-3);
     assert!(x1.iter().all(|v| v.is_finite()));
     assert!(x1[2] * want[2] > 0.0 && x1[3] * want[3] > 0.0);
-    dp.integrate(
-        |_, x| heli.derivative(x, &U0, &[0.0; 2]),
-        0.0,
-        &mut [0.0; 4],
-        1e-3,
-    )
-    .unwrap();
 }
