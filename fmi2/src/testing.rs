@@ -9,7 +9,9 @@ use std::path::{Path, PathBuf};
 /// from the test executable (`target/<profile>/deps/<test>`).
 pub fn profile_dir() -> PathBuf {
     let exe = std::env::current_exe().expect("the test executable has a path");
-    let deps = exe.parent().expect("test executables live in target/<profile>/deps");
+    let deps = exe
+        .parent()
+        .expect("test executables live in target/<profile>/deps");
     deps.parent()
         .expect("target/<profile> exists")
         .to_path_buf()
@@ -33,7 +35,7 @@ pub fn fmu_from_cdylib(
     let dir = tempfile::tempdir().map_err(io(&std::env::temp_dir()))?;
     let fmu_path = dir.path().join(format!("{model_identifier}.fmu"));
     let lib = profile_dir().join(format!("lib{lib_stem}.{LIBRARY_EXTENSION}"));
-    check_fresh(&lib, lib_stem)?;
+    check_fresh(&lib)?;
     let binary = std::fs::read(&lib).map_err(io(&lib))?;
     let file = std::fs::File::create(&fmu_path).map_err(io(&fmu_path))?;
     let mut zip = zip::ZipWriter::new(file);
@@ -53,47 +55,75 @@ pub fn fmu_from_cdylib(
     .map_err(io(&fmu_path))?;
     for r in resources {
         let data = std::fs::read(r).map_err(io(r))?;
-        let name = r.file_name().expect("resource files have names").to_string_lossy();
+        let name = r
+            .file_name()
+            .expect("resource files have names")
+            .to_string_lossy();
         add(format!("resources/{name}"), &data).map_err(io(r))?;
     }
     zip.finish().map_err(zerr).map_err(io(&fmu_path))?;
     Fmu::open(&fmu_path)
 }
 
-/// `cargo test` builds a package's rlib for the test binary but not its cdylib, so the shared
-/// library may be missing or older than the code under test: refuse it with the command that
-/// fixes it (`cargo xtask test` builds the cdylibs first).
-fn check_fresh(lib: &Path, lib_stem: &str) -> Result<(), ImportError> {
+/// `cargo test` builds a package's rlib for the test binary but not necessarily its cdylib (and
+/// dev-dependencies may change the rlib's features), so the shared library may be missing or
+/// older than the code under test. Refuse it when any Rust source of the workspace crates is
+/// newer, with the command that fixes it (`cargo xtask test` builds the cdylibs first).
+fn check_fresh(lib: &Path) -> Result<(), ImportError> {
     let stale = |why: String| ImportError::Io {
         path: lib.to_path_buf(),
         source: std::io::Error::other(format!(
             "{why}; build it first with `cargo build{} -p <the FMU crate>` (cargo xtask test \
              does this)",
-            if profile_dir().ends_with("release") { " --release" } else { "" }
+            if profile_dir().ends_with("release") {
+                " --release"
+            } else {
+                ""
+            }
         )),
     };
     let so_time = std::fs::metadata(lib)
         .and_then(|m| m.modified())
         .map_err(|_| stale(format!("{} does not exist", lib.display())))?;
-    let deps = profile_dir().join("deps");
-    let prefix = format!("lib{lib_stem}-");
-    let newest_rlib = std::fs::read_dir(&deps)
-        .map_err(|source| ImportError::Io {
-            path: deps.clone(),
-            source,
-        })?
-        .filter_map(Result::ok)
-        .filter(|e| {
-            let n = e.file_name().to_string_lossy().into_owned();
-            (n.starts_with(&prefix) || n == format!("lib{lib_stem}.rlib")) && n.ends_with(".rlib")
-        })
-        .filter_map(|e| e.metadata().and_then(|m| m.modified()).ok())
-        .max();
-    match newest_rlib {
-        // Both come from one rustc run when fresh, seconds apart at most.
-        Some(rlib_time) if rlib_time > so_time + std::time::Duration::from_secs(30) => Err(stale(format!(
-            "{} is older than the code under test",
-            lib.display()
+    // target/<profile> → the workspace root.
+    let Some(root) = profile_dir()
+        .parent()
+        .and_then(Path::parent)
+        .map(Path::to_path_buf)
+    else {
+        return Ok(());
+    };
+    let mut newest: Option<(std::time::SystemTime, PathBuf)> = None;
+    let mut stack: Vec<PathBuf> = [
+        "fmi2/src",
+        "dynamics/src",
+        "fmu-plant/src",
+        "fmu-controller/src",
+    ]
+    .iter()
+    .map(|d| root.join(d))
+    .collect();
+    while let Some(dir) = stack.pop() {
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        for e in entries.flatten() {
+            let path = e.path();
+            if path.is_dir() {
+                stack.push(path);
+            } else if path.extension().is_some_and(|x| x == "rs")
+                && let Ok(t) = e.metadata().and_then(|m| m.modified())
+                && newest.as_ref().is_none_or(|(n, _)| t > *n)
+            {
+                newest = Some((t, path));
+            }
+        }
+    }
+    match newest {
+        Some((t, path)) if t > so_time => Err(stale(format!(
+            "{} is older than {}",
+            lib.display(),
+            path.display()
         ))),
         _ => Ok(()),
     }

@@ -1,12 +1,12 @@
 //! `modelDescription.xml` as typed Rust structures.
 //!
 //! One set of types serves both sides: the slave runtime builds a [`ModelDescription`] from an
-//! FMU's variable table and [`write`]s it; the importer [`read`]s an FMU's XML into the same types.
+//! FMU's variable table and [`write`](mod@write)s it; the importer [`read`](mod@read)s an FMU's XML into the same types.
 
 pub mod read;
 pub mod write;
 
-pub use read::{parse, ReadError};
+pub use read::{ReadError, parse};
 pub use write::to_xml;
 
 /// The root `fmiModelDescription` element.
