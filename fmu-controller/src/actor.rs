@@ -43,14 +43,35 @@ pub fn actor_update(
     }
 }
 
+/// `Σ_i w_i·h_i` in the order of OpenBLAS's `dgemv_n` for a 2-row matrix (what numpy's
+/// `Wa.T @ Ha` calls for `n = 2`): per group of four terms
+/// `t += fma(w_i, h_i, w_{i+1}·h_{i+1})`, `t += fma(w_{i+2}, h_{i+2}, w_{i+3}·h_{i+3})`, the
+/// tail fused one by one. Bit-identical to numpy 2.4 / scipy-openblas 0.3.31 for the default
+/// `Na = 64`, `n = 2`; a faithful dot product otherwise.
+pub fn gemv_column(w: &[f64], h: &[f64]) -> f64 {
+    debug_assert_eq!(w.len(), h.len());
+    let n = w.len();
+    let mut t = 0.0;
+    let mut i = 0;
+    while i + 4 <= n {
+        t += w[i].mul_add(h[i], w[i + 1] * h[i + 1]);
+        t += w[i + 2].mul_add(h[i + 2], w[i + 3] * h[i + 3]);
+        i += 4;
+    }
+    while i < n {
+        t = w[i].mul_add(h[i], t);
+        i += 1;
+    }
+    t
+}
+
 /// Compensation `f̂ = clip(Waᵀ·Ha, ±fhat_max)` written into `fhat` (length `n`); each component
-/// `Σ_i Wa_ij·Ha_i` is summed left to right.
+/// `Σ_i Wa_ij·Ha_i` is [`gemv_column`].
 pub fn compensation(wa: &DMatrix<f64>, ha: &DVector<f64>, fhat_max: f64, fhat: &mut DVector<f64>) {
+    let na = wa.nrows();
+    let w = wa.as_slice(); // column-major: column j is w[j·Na .. (j+1)·Na]
     for (j, fj) in fhat.iter_mut().enumerate() {
-        let mut s = 0.0;
-        for (&w, &hi) in wa.column(j).iter().zip(ha.iter()) {
-            s += w * hi;
-        }
+        let s = gemv_column(&w[j * na..(j + 1) * na], ha.as_slice());
         *fj = s.clamp(-fhat_max, fhat_max);
     }
 }
@@ -77,7 +98,19 @@ mod tests {
         let e = DVector::from_vec(vec![0.1, -0.2]);
         let qe = DVector::from_vec(vec![1.0, 1.0]);
         let mut wa_new = DMatrix::zeros(2, 2);
-        actor_update(&wa, &ha, &e, &qe, 0.0, 2.0, 1.0, 0.5, 0.1, 100.0, &mut wa_new);
+        actor_update(
+            &wa,
+            &ha,
+            &e,
+            &qe,
+            0.0,
+            2.0,
+            1.0,
+            0.5,
+            0.1,
+            100.0,
+            &mut wa_new,
+        );
         let expected = [[0.97, -0.04], [0.04, -1.03]];
         for i in 0..2 {
             for j in 0..2 {
@@ -85,9 +118,31 @@ mod tests {
             }
         }
         // Clipping.
-        actor_update(&wa, &ha, &e, &qe, 0.0, 2.0, 1.0, 0.5, 0.1, 0.99, &mut wa_new);
+        actor_update(
+            &wa,
+            &ha,
+            &e,
+            &qe,
+            0.0,
+            2.0,
+            1.0,
+            0.5,
+            0.1,
+            0.99,
+            &mut wa_new,
+        );
         assert_eq!(wa_new[(0, 0)], 0.97);
         assert_eq!(wa_new[(1, 1)], -0.99);
+    }
+
+    #[test]
+    fn gemv_column_is_a_dot_product() {
+        for n in [0, 1, 3, 4, 7, 64] {
+            let w: Vec<f64> = (0..n).map(|i| (i as f64 * 0.3).sin()).collect();
+            let h: Vec<f64> = (0..n).map(|i| (i as f64 * 0.7).cos()).collect();
+            let exact: f64 = w.iter().zip(&h).map(|(a, b)| a * b).sum();
+            assert!((gemv_column(&w, &h) - exact).abs() < 1e-14, "n = {n}");
+        }
     }
 
     #[test]

@@ -8,12 +8,49 @@ use thiserror::Error;
 /// The allocation matrix could not be inverted (a zero or non-finite pivot), or its solution is
 /// not finite. With `ω > 0` and a finite `Gc` this does not happen: `P = Gc·Gcᵀ + ω·I` is SPD.
 #[derive(Debug, Clone, Copy, PartialEq, Error)]
-#[error("allocation matrix P = Gc·Gcᵀ + ω·I is singular or not finite (pivot {pivot} at column {column})")]
+#[error(
+    "allocation matrix P = Gc·Gcᵀ + ω·I is singular or not finite (pivot {pivot} at column {column})"
+)]
 pub struct SingularAllocation {
     /// 0-based column of the failing pivot (or of the non-finite solution entry).
     pub column: usize,
     /// The pivot value found.
     pub pivot: f64,
+}
+
+/// `Σ_k a_k·b_k` for `k = 0..len` as the fused chain `fma(a_{len−1}, b_{len−1}, … fma(a_1, b_1,
+/// a_0·b_0))`: the order of OpenBLAS's kernels on the tiny products of the control law (`Gc·u`,
+/// `Gc·Gcᵀ`, `Gcᵀ·v`, `‖e‖²`), bit-identical to numpy on the reference machine for 2×2.
+/// `terms(k)` gives `(a_k, b_k)`; 0 for `len = 0`.
+#[inline]
+pub fn fma_chain(len: usize, terms: impl Fn(usize) -> (f64, f64)) -> f64 {
+    if len == 0 {
+        return 0.0;
+    }
+    let (a, b) = terms(0);
+    let mut s = a * b;
+    for k in 1..len {
+        let (a, b) = terms(k);
+        s = a.mul_add(b, s);
+    }
+    s
+}
+
+/// `Σ_k a_k·b_k` as the fused chain from the *last* term: `fma(a_0, b_0, … fma(a_{len−2},
+/// b_{len−2}, a_{len−1}·b_{len−1}))`: the order of OpenBLAS's `dgemv_t` kernel on a row-major
+/// matrix times a vector (numpy's `G @ u`), bit-identical for 2×2 on the reference machine.
+#[inline]
+pub fn fma_chain_rev(len: usize, terms: impl Fn(usize) -> (f64, f64)) -> f64 {
+    if len == 0 {
+        return 0.0;
+    }
+    let (a, b) = terms(len - 1);
+    let mut s = a * b;
+    for k in (0..len - 1).rev() {
+        let (a, b) = terms(k);
+        s = a.mul_add(b, s);
+    }
+    s
 }
 
 /// Fraction of `kb` at which `z1` is clipped inside the BLF term.
@@ -37,10 +74,13 @@ pub fn blf_term(z1: &DVector<f64>, kb: &DVector<f64>, blf: &mut DVector<f64>) {
 }
 
 /// Solves `A·x = b` in place by LU with partial pivoting, in the operation order of OpenBLAS's
-/// `dgesv` (what `numpy.linalg.solve` calls): left-looking `getf2` with the column scaled by the
-/// reciprocal of the pivot, then `trsv` with the unit lower and the upper factor (division by
-/// the diagonal). `a` is overwritten by its factors, `b` by the solution, `piv` (length `n`)
-/// by the row interchanges. No allocation.
+/// `dgesv` (what `numpy.linalg.solve` calls): left-looking `getf2` (first row of largest
+/// magnitude as pivot, the column below scaled by the reciprocal of the pivot, the update
+/// `a_ij − t` with `t` a fused chain), then `trsv` with the unit lower and the upper factor in
+/// axpy form (`b_r = fma(−x_i, a_ri, b_r)`, division by the diagonal). For 2×2 this is
+/// bit-identical to numpy 2.4 / scipy-openblas 0.3.31 on the reference machine.
+/// `a` is overwritten by its factors, `b` by the solution, `piv` (length `n`) by the row
+/// interchanges. No allocation.
 pub fn lu_solve_in_place(
     a: &mut DMatrix<f64>,
     piv: &mut [usize],
@@ -52,25 +92,21 @@ pub fn lu_solve_in_place(
     debug_assert_eq!(b.len(), n);
     for j in 0..n {
         // Apply the earlier interchanges to column j.
-        for i in 0..j {
-            let p = piv[i];
+        for (i, &p) in piv.iter().enumerate().take(j) {
             if p != i {
                 a.swap((i, j), (p, j));
             }
         }
         // U part of column j above the diagonal: unit-lower forward solve (dot form).
         for i in 1..j {
-            let mut s = 0.0;
-            for k in 0..i {
-                s += a[(i, k)] * a[(k, j)];
-            }
+            let s = fma_chain(i, |k| (a[(i, k)], a[(k, j)]));
             a[(i, j)] -= s;
         }
-        // Rows j.. : a[i][j] −= Σ_k a[i][k]·a[k][j] (gemv, column by column).
-        for k in 0..j {
-            let t = -a[(k, j)];
+        // Rows j.. : a[i][j] −= Σ_k a[i][k]·a[k][j] (gemv).
+        if j > 0 {
             for i in j..n {
-                a[(i, j)] += t * a[(i, k)];
+                let t = fma_chain(j, |k| (a[(i, k)], a[(k, j)]));
+                a[(i, j)] -= t;
             }
         }
         // Pivot: first row of largest magnitude.
@@ -112,14 +148,14 @@ pub fn lu_solve_in_place(
     for i in 0..n {
         let t = -b[i];
         for r in i + 1..n {
-            b[r] += t * a[(r, i)];
+            b[r] = t.mul_add(a[(r, i)], b[r]);
         }
     }
     for i in (0..n).rev() {
         b[i] /= a[(i, i)];
         let t = -b[i];
         for r in 0..i {
-            b[r] += t * a[(r, i)];
+            b[r] = t.mul_add(a[(r, i)], b[r]);
         }
     }
     for (column, &x) in b.iter().enumerate() {
@@ -187,10 +223,7 @@ impl BlfControl {
         blf_term(z1, kb, &mut self.blf);
         for i in 0..n {
             for j in 0..n {
-                let mut s = 0.0;
-                for k in 0..m {
-                    s += gc[(i, k)] * gc[(j, k)];
-                }
+                let s = fma_chain(m, |k| (gc[(i, k)], gc[(j, k)]));
                 self.p[(i, j)] = if i == j { s + omega } else { s };
             }
         }
@@ -200,10 +233,7 @@ impl BlfControl {
         }
         lu_solve_in_place(&mut self.p, &mut self.piv, &mut self.rhs)?;
         for j in 0..m {
-            let mut s = 0.0;
-            for i in 0..n {
-                s += gc[(i, j)] * self.rhs[i];
-            }
+            let s = fma_chain(n, |i| (gc[(i, j)], self.rhs[i]));
             u[j] = s.max(-u_max).min(u_max);
         }
         Ok(())
@@ -252,7 +282,10 @@ mod tests {
         let mut piv = [0; 2];
         lu_solve_in_place(&mut a, &mut piv, &mut b).unwrap();
         assert_eq!(piv, [1, 1]);
-        assert!((b[0] + 4.0).abs() < 1e-14 && (b[1] - 4.5).abs() < 1e-14, "{b}");
+        assert!(
+            (b[0] + 4.0).abs() < 1e-14 && (b[1] - 4.5).abs() < 1e-14,
+            "{b}"
+        );
         // 3×3 against nalgebra's LU.
         let m = DMatrix::from_row_slice(3, 3, &[2.0, -1.0, 0.5, 4.0, 1.0, -2.0, -1.0, 3.0, 7.0]);
         let rhs = v(&[1.0, -2.0, 3.0]);

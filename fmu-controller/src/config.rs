@@ -316,30 +316,53 @@ mod tests {
     fn errors_name_the_fmu_variable_and_value() {
         let mut c = ControllerConfig::default();
         c.kb[1] = -1.0;
-        assert_eq!(c.validate(2, 2).unwrap_err().to_string(), "kb[2] = -1 must be > 0");
+        assert_eq!(
+            c.validate(2, 2).unwrap_err().to_string(),
+            "kb[2] = -1 must be > 0"
+        );
 
-        let mut c = ControllerConfig::default();
-        c.bc = 0.0;
-        assert_eq!(c.validate(2, 2).unwrap_err().to_string(), "bc = 0 must be > 0");
+        let c = ControllerConfig {
+            bc: 0.0,
+            ..Default::default()
+        };
+        assert_eq!(
+            c.validate(2, 2).unwrap_err().to_string(),
+            "bc = 0 must be > 0"
+        );
 
-        let mut c = ControllerConfig::default();
-        c.nc = 0;
-        assert_eq!(c.validate(2, 2).unwrap_err().to_string(), "Nc = 0 must be > 0");
+        let c = ControllerConfig {
+            nc: 0,
+            ..Default::default()
+        };
+        assert_eq!(
+            c.validate(2, 2).unwrap_err().to_string(),
+            "Nc = 0 must be > 0"
+        );
 
         let mut c = ControllerConfig::default();
         c.k1[0] = f64::NAN;
-        assert_eq!(c.validate(2, 2).unwrap_err().to_string(), "K1[1] = NaN must be finite");
+        assert_eq!(
+            c.validate(2, 2).unwrap_err().to_string(),
+            "K1[1] = NaN must be finite"
+        );
 
-        let mut c = ControllerConfig::default();
-        c.gamma = 1.5;
+        let c = ControllerConfig {
+            gamma: 1.5,
+            ..Default::default()
+        };
         assert_eq!(
             c.validate(2, 2).unwrap_err().to_string(),
             "gamma = 1.5 must be in [0, 1]"
         );
 
-        let mut c = ControllerConfig::default();
-        c.sigma = -0.5;
-        assert_eq!(c.validate(2, 2).unwrap_err().to_string(), "sigma = -0.5 must be >= 0");
+        let c = ControllerConfig {
+            sigma: -0.5,
+            ..Default::default()
+        };
+        assert_eq!(
+            c.validate(2, 2).unwrap_err().to_string(),
+            "sigma = -0.5 must be >= 0"
+        );
 
         let mut c = ControllerConfig::default();
         c.actor_bounds[2] = [1.0, -1.0];
@@ -348,9 +371,14 @@ mod tests {
             "actor_bounds[3] = [1, -1] must be finite with lower <= upper"
         );
 
-        let mut c = ControllerConfig::default();
-        c.u_max = f64::INFINITY;
-        assert_eq!(c.validate(2, 2).unwrap_err().to_string(), "u_max = inf must be finite");
+        let c = ControllerConfig {
+            u_max: f64::INFINITY,
+            ..Default::default()
+        };
+        assert_eq!(
+            c.validate(2, 2).unwrap_err().to_string(),
+            "u_max = inf must be finite"
+        );
     }
 
     #[test]

@@ -13,7 +13,7 @@ use thiserror::Error;
 
 use crate::actor::{actor_update, compensation};
 use crate::backstepping::backstepping;
-use crate::blf::{BlfControl, SingularAllocation};
+use crate::blf::{BlfControl, SingularAllocation, fma_chain, fma_chain_rev};
 use crate::config::{ConfigError, ControllerConfig};
 use crate::critic::{critic_update, residual_cost};
 use crate::network::Network;
@@ -40,7 +40,8 @@ pub enum ControllerError {
         /// Actual length.
         got: usize,
     },
-    /// The sample is not after the last committed sample.
+    /// The sample is not after the last committed sample (or the given interval is not
+    /// positive and finite).
     #[error(
         "sample time t = {t} is not after the last committed sample t = {t_prev} (h = {h} must be > 0)"
     )]
@@ -175,7 +176,8 @@ impl ControllerState {
     }
 
     fn shape_mismatch(&self, other: &ControllerState) -> Option<String> {
-        let pairs: [(&str, (usize, usize), (usize, usize)); 9] = [
+        type Shape = (usize, usize);
+        let pairs: [(&str, Shape, Shape); 9] = [
             ("x", self.x.shape(), other.x.shape()),
             ("fc", self.fc.shape(), other.fc.shape()),
             ("gc", self.gc.shape(), other.gc.shape()),
@@ -188,7 +190,11 @@ impl ControllerState {
                 self.outputs.fhat.shape(),
                 other.outputs.fhat.shape(),
             ),
-            ("outputs.z1", self.outputs.z1.shape(), other.outputs.z1.shape()),
+            (
+                "outputs.z1",
+                self.outputs.z1.shape(),
+                other.outputs.z1.shape(),
+            ),
         ];
         pairs.iter().find(|(_, a, b)| a != b).map(|(name, a, b)| {
             format!("{name} has shape {}x{}, expected {}x{}", b.0, b.1, a.0, a.1)
@@ -417,6 +423,28 @@ impl<M: ControlAffine> LearningController<M> {
         dxd: &[f64],
         ddxd: &[f64],
     ) -> Result<&Outputs, ControllerError> {
+        let h = t - self.committed.t;
+        self.compute_with_interval(t, h, x, xd, dxd, ddxd)
+    }
+
+    /// [`compute`](Self::compute) with the learning interval `h` given by the caller instead of
+    /// `t − t_{k−1}` (ignored at `k = 0`; must be `> 0` and finite otherwise).
+    ///
+    /// Use it when `h` is known exactly: `t_k − t_{k−1}` computed from two rounded times is off
+    /// by a few ulps of `t` (e.g. `0.004 − 0.003 ≠ 0.001`), which changes the residual
+    /// `(x2_k − x2_{k−1})/h` by about `1e-11` and so the learning. The original notebook divides
+    /// by its exact `dt`; an FMU reproduces that by passing the sum of the communication step
+    /// sizes since the last committed sample (exactly `communicationStepSize` for one step).
+    #[allow(clippy::too_many_arguments)]
+    pub fn compute_with_interval(
+        &mut self,
+        t: f64,
+        h: f64,
+        x: &[f64],
+        xd: &[f64],
+        dxd: &[f64],
+        ddxd: &[f64],
+    ) -> Result<&Outputs, ControllerError> {
         self.tentative_valid = false;
         self.check_inputs(t, x, xd, dxd, ddxd)?;
         let n = self.n;
@@ -436,27 +464,16 @@ impl<M: ControlAffine> LearningController<M> {
             s.outputs.phi = 0.0;
             s.outputs.residual_norm = 0.0;
         } else {
-            let h = t - c.t;
-            if !(h > 0.0) {
-                return Err(ControllerError::NonPositiveStep {
-                    t,
-                    t_prev: c.t,
-                    h,
-                });
+            if !(h > 0.0 && h.is_finite()) {
+                return Err(ControllerError::NonPositiveStep { t, t_prev: c.t, h });
             }
             let u_prev = &c.outputs.u;
-            let mut e_sq = 0.0;
             for i in 0..n {
-                let mut gu = 0.0;
-                for j in 0..self.m {
-                    gu += c.gc[(i, j)] * u_prev[j];
-                }
+                let gu = fma_chain_rev(self.m, |j| (c.gc[(i, j)], u_prev[j]));
                 let x2_dot_meas = (x[n + i] - c.x[n + i]) / h;
-                let e = ((x2_dot_meas - c.fc[i]) - gu) - c.outputs.fhat[i];
-                sc.e[i] = e;
-                e_sq += e * e;
+                sc.e[i] = ((x2_dot_meas - c.fc[i]) - gu) - c.outputs.fhat[i];
             }
-            s.outputs.residual_norm = e_sq.sqrt();
+            s.outputs.residual_norm = fma_chain(n, |i| (sc.e[i], sc.e[i])).sqrt();
             // Critic: Hn = Hc(X_k) goes straight into the new state's Hp.
             rbf_basis(x, &self.network.critic_centers, cfg.bc, &mut s.hp);
             let cost = residual_cost(&sc.e, &cfg.qe);
@@ -468,17 +485,8 @@ impl<M: ControlAffine> LearningController<M> {
             // Actor.
             rbf_basis(x, &self.network.actor_centers, cfg.ba, &mut sc.ha);
             actor_update(
-                &c.wa,
-                &sc.ha,
-                &sc.e,
-                &cfg.qe,
-                step.phi,
-                cfg.la,
-                cfg.kappa,
-                cfg.sigma,
-                h,
-                cfg.wa_max,
-                &mut s.wa,
+                &c.wa, &sc.ha, &sc.e, &cfg.qe, step.phi, cfg.la, cfg.kappa, cfg.sigma, h,
+                cfg.wa_max, &mut s.wa,
             );
             if cfg.learning {
                 compensation(&s.wa, &sc.ha, cfg.fhat_max, &mut s.outputs.fhat);
@@ -541,8 +549,12 @@ impl<M: ControlAffine> LearningController<M> {
         ddxd: &[f64],
     ) -> Result<(), ControllerError> {
         let n = self.n;
-        for (input, v, len) in [("x", x, 2 * n), ("xd", xd, n), ("dxd", dxd, n), ("ddxd", ddxd, n)]
-        {
+        for (input, v, len) in [
+            ("x", x, 2 * n),
+            ("xd", xd, n),
+            ("dxd", dxd, n),
+            ("ddxd", ddxd, n),
+        ] {
             if v.len() != len {
                 return Err(ControllerError::Dimension {
                     input,
@@ -858,7 +870,9 @@ mod tests {
         bad[3] = f64::NAN;
         let e = c.compute(t, &bad, &xd, &z, &z).unwrap_err();
         assert_eq!(e.to_string(), "input dq1 = NaN is not finite");
-        let e = c.compute(t, &x, &xd, &[0.0, f64::INFINITY], &z).unwrap_err();
+        let e = c
+            .compute(t, &x, &xd, &[0.0, f64::INFINITY], &z)
+            .unwrap_err();
         assert_eq!(e.to_string(), "input dq1_ref = inf is not finite");
         let e = c.compute(f64::NAN, &x, &xd, &z, &z).unwrap_err();
         assert_eq!(e.to_string(), "input time = NaN is not finite");
@@ -879,7 +893,13 @@ mod tests {
     fn barrier_is_reported() {
         let mut c = controller(2, 2);
         let out = c
-            .compute(0.0, &[0.5, -1.0, 0.0, 0.0], &[0.0, 0.0], &[0.0; 2], &[0.0; 2])
+            .compute(
+                0.0,
+                &[0.5, -1.0, 0.0, 0.0],
+                &[0.0, 0.0],
+                &[0.0; 2],
+                &[0.0; 2],
+            )
             .unwrap()
             .clone();
         assert!(out.barrier_reached);
@@ -887,7 +907,13 @@ mod tests {
         assert_eq!((v.index, v.z1, v.kb), (1, -1.0, 1.0));
         assert!(out.u.iter().all(|u| u.is_finite()));
         let out = c
-            .compute(0.0, &[0.5, -0.9, 0.0, 0.0], &[0.0, 0.0], &[0.0; 2], &[0.0; 2])
+            .compute(
+                0.0,
+                &[0.5, -0.9, 0.0, 0.0],
+                &[0.0, 0.0],
+                &[0.0; 2],
+                &[0.0; 2],
+            )
             .unwrap()
             .clone();
         assert!(!out.barrier_reached);
@@ -899,7 +925,8 @@ mod tests {
         let mut on = controller(2, 2);
         let mut cfg = on.config().clone();
         cfg.learning = false;
-        let mut off = LearningController::new(on.model().clone(), cfg, on.network().clone()).unwrap();
+        let mut off =
+            LearningController::new(on.model().clone(), cfg, on.network().clone()).unwrap();
         for k in 0..4 {
             let a = step(&mut on, k);
             let b = step(&mut off, k);
@@ -937,7 +964,8 @@ mod tests {
         let whole = serde_json::to_string(&c).unwrap();
         let first: Vec<_> = (10..20).map(|k| step(&mut c, k)).collect();
 
-        c.restore_state(&serde_json::from_str(&json).unwrap()).unwrap();
+        c.restore_state(&serde_json::from_str(&json).unwrap())
+            .unwrap();
         assert_eq!(c.state(), &saved);
         let second: Vec<_> = (10..20).map(|k| step(&mut c, k)).collect();
         assert_eq!(first, second);

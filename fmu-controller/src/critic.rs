@@ -15,23 +15,69 @@ pub struct CriticStep {
     pub j_hat: f64,
 }
 
-/// Instantaneous residual cost `I = eᵀ·Qe·e` with diagonal `Qe` (`qe` its diagonal), summed in
-/// numpy's order `(e @ Qe) @ e`: `Σ_i (e_i·q_i)·e_i`, left to right.
+/// Instantaneous residual cost `I = eᵀ·Qe·e` with diagonal `Qe` (`qe` its diagonal), in
+/// numpy's order `(e @ Qe) @ e`: `w_i = e_i·q_i`, then the fused chain
+/// `fma(w_{n−1}, e_{n−1}, … fma(w_1, e_1, w_0·e_0))` (OpenBLAS `ddot` for short vectors).
 pub fn residual_cost(e: &DVector<f64>, qe: &DVector<f64>) -> f64 {
     let mut cost = 0.0;
-    for (&ei, &qi) in e.iter().zip(qe.iter()) {
-        cost += (ei * qi) * ei;
+    for (i, (&ei, &qi)) in e.iter().zip(qe.iter()).enumerate() {
+        let w = ei * qi;
+        cost = if i == 0 { w * ei } else { w.mul_add(ei, cost) };
     }
     cost
 }
 
-/// Dot product summed left to right (`Σ a_i·b_i`).
-pub(crate) fn dot(a: &DVector<f64>, b: &DVector<f64>) -> f64 {
-    let mut s = 0.0;
-    for (&x, &y) in a.iter().zip(b.iter()) {
-        s += x * y;
+/// `Σ x_i·y_i` in the summation order of OpenBLAS's `ddot` kernel for AVX-512 (SkylakeX; what
+/// numpy's `a @ b` calls on the reference machine): blocks of 32 into four 8-lane fused
+/// accumulators, folded to 4 lanes, blocks of 8 into those, the four accumulators summed,
+/// then the lanes pairwise; the tail (`n mod 16`) fused one by one. Bit-identical to numpy
+/// for `n` a multiple of 32 (the default `Nc = 32`, checked against numpy 2.4 /
+/// scipy-openblas 0.3.31); a faithful dot product for any `n`.
+pub fn dot_blas(x: &[f64], y: &[f64]) -> f64 {
+    debug_assert_eq!(x.len(), y.len());
+    let n = x.len();
+    let n16 = n & !15;
+    let mut dot = 0.0;
+    if n16 > 0 {
+        let n32 = n16 & !31;
+        let mut acc8 = [[0.0f64; 8]; 4];
+        let mut i = 0;
+        while i < n32 {
+            for (r, lanes) in acc8.iter_mut().enumerate() {
+                for (l, a) in lanes.iter_mut().enumerate() {
+                    let j = i + 8 * r + l;
+                    *a = x[j].mul_add(y[j], *a);
+                }
+            }
+            i += 32;
+        }
+        let mut acc4 = [[0.0f64; 4]; 4];
+        for (a4, a8) in acc4.iter_mut().zip(acc8.iter()) {
+            for l in 0..4 {
+                a4[l] = a8[l] + a8[l + 4];
+            }
+        }
+        while i < n16 {
+            for (r, lanes) in acc4.iter_mut().take(2).enumerate() {
+                for (l, a) in lanes.iter_mut().enumerate() {
+                    let j = i + 4 * r + l;
+                    *a = x[j].mul_add(y[j], *a);
+                }
+            }
+            i += 8;
+        }
+        let s: [f64; 4] =
+            std::array::from_fn(|l| ((acc4[0][l] + acc4[1][l]) + acc4[2][l]) + acc4[3][l]);
+        dot = (s[0] + s[2]) + (s[1] + s[3]);
     }
-    s
+    for j in n16..n {
+        dot = y[j].mul_add(x[j], dot);
+    }
+    dot
+}
+
+fn dot(a: &DVector<f64>, b: &DVector<f64>) -> f64 {
+    dot_blas(a.as_slice(), b.as_slice())
 }
 
 /// One TD update of the critic weights, written into `wc_new` (no allocation):
@@ -43,7 +89,8 @@ pub(crate) fn dot(a: &DVector<f64>, b: &DVector<f64>) -> f64 {
 ///
 /// `hp` are the stored features of the previous sample (all zeros at the first update, so the
 /// weights do not move then), `hn` the features of the new sample, `cost` = `I` =
-/// [`residual_cost`]. The element update is evaluated as numpy does: `((lc·φ)·Hp_i)/norm·h`.
+/// [`residual_cost`]. The dot products are [`dot_blas`]; the element update is evaluated as numpy
+/// does: `((lc·φ)·Hp_i)/norm·h`.
 #[allow(clippy::too_many_arguments)]
 pub fn critic_update(
     wc: &DVector<f64>,
@@ -72,6 +119,20 @@ pub fn critic_update(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn dot_blas_is_a_dot_product() {
+        for n in [0, 1, 2, 5, 16, 31, 32, 33, 64, 100] {
+            let x: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
+            let y: Vec<f64> = (0..n).map(|i| (i as f64 * 0.11).cos()).collect();
+            let exact: f64 = x.iter().zip(&y).map(|(a, b)| a * b).sum();
+            assert!((dot_blas(&x, &y) - exact).abs() < 1e-13, "n = {n}");
+        }
+        // n = 32: the lane structure, by hand with exactly representable products.
+        let x: Vec<f64> = (0..32).map(|i| (1u64 << i) as f64).collect();
+        let y = vec![1.0; 32];
+        assert_eq!(dot_blas(&x, &y), (u32::MAX as f64));
+    }
 
     #[test]
     fn cost_is_weighted_square() {
@@ -117,7 +178,8 @@ mod tests {
         assert_eq!(wc_new, wc);
         assert_eq!(s.j, 0.0);
         assert_eq!(s.j_hat, 0.0);
-        let jn = (0.3 * 0.2 + -0.7 * 0.4) + 0.1 * 0.6;
-        assert_eq!(s.phi, 1.5 * 0.001 + 0.999 * jn);
+        // Jn = 0.06 − 0.28 + 0.06 = −0.16
+        assert!((s.jn + 0.16).abs() < 1e-16);
+        assert!((s.phi - (1.5 * 0.001 - 0.999 * 0.16)).abs() < 1e-16);
     }
 }

@@ -83,13 +83,14 @@ impl MismatchFactors {
             jy: params.jy * self.jy,
             kpy: params.kpy * self.kpy,
             kyy: params.kyy * self.kyy,
-            ..params.clone()
+            ..*params
         }
     }
 }
 
 /// Checks the controller's belief of the helicopter parameters (FMU `model.*`): every value
-/// finite, `model.Jp`, `model.Jy` `> 0`, `model.M`, `model.Lcm` `>= 0`.
+/// finite, `model.Jp`, `model.Jy`, `model.M` `> 0`, `model.Dp`, `model.Dy`, `model.Lcm`,
+/// `model.g` `>= 0` (the rules of [`HelicopterParams::validate`], with FMU names).
 pub fn validate_model_params(p: &HelicopterParams) -> Result<(), ConfigError> {
     for (name, value) in [
         ("model.Jp", p.jp),
@@ -111,7 +112,7 @@ pub fn validate_model_params(p: &HelicopterParams) -> Result<(), ConfigError> {
             });
         }
     }
-    for (name, value) in [("model.Jp", p.jp), ("model.Jy", p.jy)] {
+    for (name, value) in [("model.Jp", p.jp), ("model.Jy", p.jy), ("model.M", p.m)] {
         if value <= 0.0 {
             return Err(ConfigError::NotPositive {
                 name: name.into(),
@@ -119,7 +120,12 @@ pub fn validate_model_params(p: &HelicopterParams) -> Result<(), ConfigError> {
             });
         }
     }
-    for (name, value) in [("model.M", p.m), ("model.Lcm", p.lcm)] {
+    for (name, value) in [
+        ("model.Dp", p.dp),
+        ("model.Dy", p.dy),
+        ("model.Lcm", p.lcm),
+        ("model.g", p.g),
+    ] {
         if value < 0.0 {
             return Err(ConfigError::Negative {
                 name: name.into(),

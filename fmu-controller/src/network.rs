@@ -37,7 +37,9 @@ pub enum NetworkError {
         got: usize,
     },
     /// A matrix or vector has the wrong shape.
-    #[error("network key `{key}` has shape {got_rows}x{got_cols}, expected {expected_rows}x{expected_cols}")]
+    #[error(
+        "network key `{key}` has shape {got_rows}x{got_cols}, expected {expected_rows}x{expected_cols}"
+    )]
     Shape {
         /// JSON key.
         key: &'static str,
@@ -63,7 +65,9 @@ pub enum NetworkError {
         value: f64,
     },
     /// The centre matrices' column count is not a state dimension `2n` (even, at least 2).
-    #[error("network key `critic_centers` has {got} columns; the state dimension 2n must be even and >= 2")]
+    #[error(
+        "network key `critic_centers` has {got} columns; the state dimension 2n must be even and >= 2"
+    )]
     StateDimension {
         /// Column count found.
         got: usize,
@@ -172,7 +176,11 @@ impl Network {
             wc0,
             wa0,
         };
-        net.check(dim / 2, net.critic_centers.nrows(), net.actor_centers.nrows())?;
+        net.check(
+            dim / 2,
+            net.critic_centers.nrows(),
+            net.actor_centers.nrows(),
+        )?;
         Ok(net)
     }
 
@@ -206,11 +214,7 @@ impl Network {
     /// `critic_centers` `nc×2n`, `actor_centers` `na×2n`, `Wc0` `nc`, `Wa0` `na×n`, and that
     /// every entry is finite. The error names the key and the expected and actual shapes.
     pub fn check(&self, n: usize, nc: usize, na: usize) -> Result<(), NetworkError> {
-        shape_check(
-            "critic_centers",
-            self.critic_centers.shape(),
-            (nc, 2 * n),
-        )?;
+        shape_check("critic_centers", self.critic_centers.shape(), (nc, 2 * n))?;
         shape_check("actor_centers", self.actor_centers.shape(), (na, 2 * n))?;
         shape_check("Wc0", (self.wc0.len(), 1), (nc, 1))?;
         shape_check("Wa0", self.wa0.shape(), (na, n))?;
@@ -350,7 +354,8 @@ mod tests {
             Network::from_json_str("{ not json"),
             Err(NetworkError::Json(_))
         ));
-        let missing = r#"{"critic_centers": [[0.0, 0.0]], "actor_centers": [[0.0, 0.0]], "Wc0": [0.0]}"#;
+        let missing =
+            r#"{"critic_centers": [[0.0, 0.0]], "actor_centers": [[0.0, 0.0]], "Wc0": [0.0]}"#;
         let e = Network::from_json_str(missing).unwrap_err().to_string();
         assert!(e.contains("Wa0"), "{e}");
     }
