@@ -1,6 +1,10 @@
 //! placeholder
 pub mod algorithm;
+pub mod fmu_slave;
+pub mod metrics;
 pub mod mock;
 pub mod observer;
 pub mod results;
 pub mod slave;
+pub mod ssp;
+pub mod system;

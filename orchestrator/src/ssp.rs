@@ -1,0 +1,1041 @@
+//! System Structure and Parameterization (SSP 1.0): read a system, pack a self-contained `.ssp`.
+//!
+//! Supported (what DESIGN §5 and the cross-tool tests need, as fmpy and libcosim read it):
+//! - a `.ssp` zip with `SystemStructure.ssd` at its root (extracted into a private temporary
+//!   directory, kept while the [`SystemDescription`] lives), or a bare `.ssd` whose component
+//!   `source` URIs are relative to the `.ssd` file;
+//! - one flat `ssd:System` of `ssd:Component`s (FMUs) with their `ssd:Connectors`;
+//! - `ssd:Connection`s from a component's connector to another's (both `startElement` and
+//!   `endElement` named);
+//! - `ssd:ParameterBindings` on components (parameter names are the component's variable names)
+//!   and on the system (names `component.variable`), inline in `ssd:ParameterValues` as an
+//!   `ssv:ParameterSet`, or in a separate `.ssv` file named by `source`; values
+//!   `ssv:Real`/`ssv:Integer`/`ssv:Boolean`/`ssv:String`/`ssv:Enumeration`;
+//! - `ssd:DefaultExperiment` `startTime`/`stopTime`, and a communication step size in an
+//!   annotation of type [`EXPERIMENT_ANNOTATION`]: `<orc:Experiment stepSize="0.001"/>`.
+//!
+//! Namespace prefixes are not checked (elements are matched by local name), unknown elements and
+//! annotations are skipped. Errors name the file, the line and the element.
+//!
+//! [`pack_ssp`] writes a `.ssp` with every FMU inside under `resources/` and the SSD's `source`
+//! attributes rewritten to point there.
+
+use std::fs::{self, File};
+use std::io::{self, Read, Write};
+use std::path::{Component as PathComponent, Path, PathBuf};
+
+use quick_xml::events::{BytesStart, Event};
+use quick_xml::{Reader, Writer};
+use tempfile::TempDir;
+
+use crate::slave::Value;
+
+/// Name of the system structure file inside a `.ssp`.
+pub const SSD_NAME: &str = "SystemStructure.ssd";
+
+/// `type` of the `ssc:Annotation` (in `ssd:DefaultExperiment`) that carries the communication
+/// step size as `<orc:Experiment stepSize="…"/>`.
+pub const EXPERIMENT_ANNOTATION: &str = "org.neural-fmu.orchestrator.experiment";
+
+/// Upper bound on the bytes extracted from one `.ssp`.
+pub const MAX_SSP_SIZE: u64 = 4 << 30;
+
+/// A system description could not be read or packed.
+#[derive(Debug, thiserror::Error)]
+pub enum SspError {
+    /// File system error.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file concerned.
+        path: PathBuf,
+        /// The error.
+        source: io::Error,
+    },
+    /// The `.ssp` is not a zip archive, or an entry cannot be read.
+    #[error("{}: not a valid SSP archive: {message}", path.display())]
+    Zip {
+        /// The archive.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// The `.ssp` has no `SystemStructure.ssd` at its root.
+    #[error("{}: no {SSD_NAME} at the root of the SSP archive", path.display())]
+    MissingSsd {
+        /// The archive.
+        path: PathBuf,
+    },
+    /// Malformed XML.
+    #[error("{}:{line}: malformed XML: {message}", path.display())]
+    Xml {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// The parser's message.
+        message: String,
+    },
+    /// Well-formed XML that is not a usable SSP 1.0 system.
+    #[error("{}:{line}: {element}: {message}", path.display())]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line of the element.
+        line: usize,
+        /// The element, e.g. `ssd:Connection` or `ssd:Component "plant"`.
+        element: String,
+        /// What is wrong and what to do.
+        message: String,
+    },
+    /// A component's `source` does not exist.
+    #[error(
+        "{}:{line}: component {component:?}: source {source_uri:?} not found (looked for {})",
+        path.display(),
+        resolved.display()
+    )]
+    MissingSource {
+        /// The SSD file.
+        path: PathBuf,
+        /// 1-based line of the component.
+        line: usize,
+        /// Component name.
+        component: String,
+        /// The `source` attribute as written.
+        source_uri: String,
+        /// Where it was looked for.
+        resolved: PathBuf,
+    },
+}
+
+fn io_err(path: &Path) -> impl FnOnce(io::Error) -> SspError + '_ {
+    move |source| SspError::Io {
+        path: path.to_owned(),
+        source,
+    }
+}
+
+/// A connector declared on a component.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConnectorDesc {
+    /// Name (the FMU variable name).
+    pub name: String,
+    /// `kind`: input, output, parameter, calculatedParameter or inout.
+    pub kind: String,
+    /// Type element (`Real`, `Integer`, `Boolean`, `String`, `Enumeration`, `Binary`), if given.
+    pub type_name: Option<String>,
+}
+
+/// One parameter value of a binding.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParameterValue {
+    /// Variable name within the component.
+    pub name: String,
+    /// The value, typed as written in the `ssv` file.
+    pub value: Value,
+    /// Where it was written (file and line), for error messages.
+    pub origin: String,
+}
+
+/// A component (an FMU instance) of the system.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ComponentDesc {
+    /// Instance name.
+    pub name: String,
+    /// `source` as written.
+    pub source: String,
+    /// `source` resolved to a file.
+    pub path: PathBuf,
+    /// MIME `type`.
+    pub mime_type: String,
+    /// Declared connectors.
+    pub connectors: Vec<ConnectorDesc>,
+    /// Parameter values bound to this component, in order (later ones win).
+    pub parameters: Vec<ParameterValue>,
+    /// Line of the `ssd:Component` element.
+    pub line: usize,
+}
+
+/// A connection from one component's connector to another's.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ConnectionDesc {
+    /// `startElement`.
+    pub start_element: String,
+    /// `startConnector`.
+    pub start_connector: String,
+    /// `endElement`.
+    pub end_element: String,
+    /// `endConnector`.
+    pub end_connector: String,
+    /// Line of the `ssd:Connection` element.
+    pub line: usize,
+}
+
+impl ConnectionDesc {
+    /// `start.connector → end.connector`.
+    pub fn label(&self) -> String {
+        format!(
+            "{}.{} → {}.{}",
+            self.start_element, self.start_connector, self.end_element, self.end_connector
+        )
+    }
+}
+
+/// A system read from a `.ssp` or `.ssd`.
+#[derive(Debug)]
+pub struct SystemDescription {
+    /// `name` of the `ssd:SystemStructureDescription`.
+    pub name: String,
+    /// The file given (`.ssp` or `.ssd`).
+    pub file: PathBuf,
+    /// The SSD file read (inside the extraction directory for a `.ssp`).
+    pub ssd_path: PathBuf,
+    /// Components, in document order.
+    pub components: Vec<ComponentDesc>,
+    /// Connections, in document order.
+    pub connections: Vec<ConnectionDesc>,
+    /// `DefaultExperiment/@startTime`.
+    pub start_time: Option<f64>,
+    /// `DefaultExperiment/@stopTime`.
+    pub stop_time: Option<f64>,
+    /// Step size from the [`EXPERIMENT_ANNOTATION`].
+    pub step_size: Option<f64>,
+    _extracted: Option<TempDir>,
+}
+
+impl SystemDescription {
+    /// Read a `.ssp` (zip) or a bare `.ssd`, by content: a file starting with the zip signature is
+    /// an archive, anything else is parsed as XML.
+    pub fn read(path: &Path) -> Result<SystemDescription, SspError> {
+        let mut head = [0u8; 4];
+        let n = File::open(path)
+            .and_then(|mut f| f.read(&mut head))
+            .map_err(io_err(path))?;
+        if n == 4 && head == *b"PK\x03\x04" {
+            let dir = extract_ssp(path)?;
+            let ssd = dir.path().join(SSD_NAME);
+            if !ssd.is_file() {
+                return Err(SspError::MissingSsd {
+                    path: path.to_owned(),
+                });
+            }
+            let mut sys = parse_ssd_file(&ssd, dir.path(), path)?;
+            sys._extracted = Some(dir);
+            Ok(sys)
+        } else if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("ssp")) {
+            Err(SspError::Zip {
+                path: path.to_owned(),
+                message: "the file is not a zip archive".into(),
+            })
+        } else {
+            let base = path
+                .parent()
+                .filter(|p| !p.as_os_str().is_empty())
+                .unwrap_or(Path::new("."));
+            parse_ssd_file(path, base, path)
+        }
+    }
+
+    /// The component named `name`.
+    pub fn component(&self, name: &str) -> Option<&ComponentDesc> {
+        self.components.iter().find(|c| c.name == name)
+    }
+}
+
+// -------------------------------------------------------------------------------------------
+// A minimal DOM over quick-xml (elements by local name, attributes, line numbers).
+
+#[derive(Debug, Clone)]
+struct Element {
+    /// Qualified name as written (for messages).
+    qname: String,
+    /// Local name (namespace prefix stripped).
+    name: String,
+    attrs: Vec<(String, String)>,
+    children: Vec<Element>,
+    line: usize,
+}
+
+impl Element {
+    fn attr(&self, key: &str) -> Option<&str> {
+        self.attrs
+            .iter()
+            .find(|(k, _)| k == key)
+            .map(|(_, v)| v.as_str())
+    }
+
+    fn child(&self, name: &str) -> Option<&Element> {
+        self.children.iter().find(|c| c.name == name)
+    }
+
+    fn children<'a>(&'a self, name: &'a str) -> impl Iterator<Item = &'a Element> + 'a {
+        self.children.iter().filter(move |c| c.name == name)
+    }
+}
+
+fn local(name: &[u8]) -> String {
+    let s = String::from_utf8_lossy(name);
+    match s.rsplit_once(':') {
+        Some((_, l)) => l.to_owned(),
+        None => s.into_owned(),
+    }
+}
+
+fn line_of(text: &str, byte: usize) -> usize {
+    text.as_bytes()[..byte.min(text.len())]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+        + 1
+}
+
+fn element_of(text: &str, e: &BytesStart, at: usize, file: &Path) -> Result<Element, SspError> {
+    let mut attrs = Vec::new();
+    for a in e.attributes() {
+        let a = a.map_err(|err| SspError::Xml {
+            path: file.to_owned(),
+            line: line_of(text, at),
+            message: err.to_string(),
+        })?;
+        let value = a.unescape_value().map_err(|err| SspError::Xml {
+            path: file.to_owned(),
+            line: line_of(text, at),
+            message: err.to_string(),
+        })?;
+        attrs.push((local(a.key.as_ref()), value.into_owned()));
+    }
+    Ok(Element {
+        qname: String::from_utf8_lossy(e.name().as_ref()).into_owned(),
+        name: local(e.name().as_ref()),
+        attrs,
+        children: Vec::new(),
+        line: line_of(text, at),
+    })
+}
+
+fn parse_dom(text: &str, file: &Path) -> Result<Element, SspError> {
+    let mut reader = Reader::from_str(text);
+    reader.config_mut().trim_text(true);
+    let mut stack: Vec<Element> = Vec::new();
+    let mut root: Option<Element> = None;
+    loop {
+        let at = reader.buffer_position() as usize;
+        let event = reader.read_event().map_err(|e| SspError::Xml {
+            path: file.to_owned(),
+            line: line_of(text, reader.buffer_position() as usize),
+            message: e.to_string(),
+        })?;
+        match event {
+            Event::Start(e) => stack.push(element_of(text, &e, at, file)?),
+            Event::Empty(e) => {
+                let el = element_of(text, &e, at, file)?;
+                match stack.last_mut() {
+                    Some(parent) => parent.children.push(el),
+                    None if root.is_none() => root = Some(el),
+                    None => {
+                        return Err(SspError::Xml {
+                            path: file.to_owned(),
+                            line: line_of(text, at),
+                            message: "more than one root element".into(),
+                        });
+                    }
+                }
+            }
+            Event::End(_) => {
+                let el = stack.pop().expect("quick-xml checks end tags");
+                match stack.last_mut() {
+                    Some(parent) => parent.children.push(el),
+                    None if root.is_none() => root = Some(el),
+                    None => {
+                        return Err(SspError::Xml {
+                            path: file.to_owned(),
+                            line: line_of(text, at),
+                            message: "more than one root element".into(),
+                        });
+                    }
+                }
+            }
+            Event::Text(t) => {
+                if stack.is_empty() && !t.iter().all(u8::is_ascii_whitespace) {
+                    return Err(SspError::Xml {
+                        path: file.to_owned(),
+                        line: line_of(text, at),
+                        message: "text outside the root element".into(),
+                    });
+                }
+            }
+            Event::Eof => break,
+            _ => {}
+        }
+    }
+    if !stack.is_empty() {
+        return Err(SspError::Xml {
+            path: file.to_owned(),
+            line: line_of(text, text.len()),
+            message: format!("unexpected end of file inside <{}>", stack[0].qname),
+        });
+    }
+    root.ok_or_else(|| SspError::Xml {
+        path: file.to_owned(),
+        line: 1,
+        message: "no root element".into(),
+    })
+}
+
+// -------------------------------------------------------------------------------------------
+// SSD semantics.
+
+struct Ctx<'a> {
+    file: &'a Path,
+}
+
+impl Ctx<'_> {
+    fn invalid(&self, el: &Element, what: impl Into<String>, message: impl Into<String>) -> SspError {
+        SspError::Invalid {
+            path: self.file.to_owned(),
+            line: el.line,
+            element: what.into(),
+            message: message.into(),
+        }
+    }
+
+    fn required<'e>(&self, el: &'e Element, key: &str) -> Result<&'e str, SspError> {
+        el.attr(key).ok_or_else(|| {
+            self.invalid(
+                el,
+                el.qname.clone(),
+                format!("the required attribute {key:?} is missing"),
+            )
+        })
+    }
+
+    fn float(&self, el: &Element, key: &str) -> Result<Option<f64>, SspError> {
+        match el.attr(key) {
+            None => Ok(None),
+            Some(v) => v.trim().parse::<f64>().map(Some).map_err(|_| {
+                self.invalid(el, el.qname.clone(), format!("{key} = {v:?} is not a number"))
+            }),
+        }
+    }
+}
+
+fn read_text(path: &Path) -> Result<String, SspError> {
+    let bytes = fs::read(path).map_err(io_err(path))?;
+    String::from_utf8(bytes).map_err(|_| SspError::Xml {
+        path: path.to_owned(),
+        line: 1,
+        message: "the file is not UTF-8".into(),
+    })
+}
+
+fn parse_ssd_file(ssd: &Path, base: &Path, given: &Path) -> Result<SystemDescription, SspError> {
+    let text = read_text(ssd)?;
+    // Messages name the file the user gave, plus the SSD inside it for a .ssp.
+    let shown = if ssd == given {
+        given.to_owned()
+    } else {
+        PathBuf::from(format!("{}!{SSD_NAME}", given.display()))
+    };
+    let root = parse_dom(&text, &shown)?;
+    let cx = Ctx { file: &shown };
+    if root.name != "SystemStructureDescription" {
+        return Err(cx.invalid(
+            &root,
+            root.qname.clone(),
+            "the root element must be ssd:SystemStructureDescription",
+        ));
+    }
+    let name = root.attr("name").unwrap_or_default().to_owned();
+    let system = root
+        .child("System")
+        .ok_or_else(|| cx.invalid(&root, root.qname.clone(), "no ssd:System element"))?;
+    let mut components = Vec::new();
+    if let Some(elements) = system.child("Elements") {
+        for el in &elements.children {
+            match el.name.as_str() {
+                "Component" => components.push(parse_component(&cx, el, base, ssd)?),
+                "System" => {
+                    return Err(cx.invalid(
+                        el,
+                        format!("ssd:System {:?}", el.attr("name").unwrap_or("")),
+                        "nested systems are not supported: flatten the system into one \
+                         ssd:System of components",
+                    ));
+                }
+                "SignalDictionaryReference" => {
+                    return Err(cx.invalid(
+                        el,
+                        el.qname.clone(),
+                        "signal dictionaries are not supported",
+                    ));
+                }
+                _ => {}
+            }
+        }
+    }
+    for (i, c) in components.iter().enumerate() {
+        if components[..i].iter().any(|d| d.name == c.name) {
+            return Err(SspError::Invalid {
+                path: shown.clone(),
+                line: c.line,
+                element: format!("ssd:Component {:?}", c.name),
+                message: "duplicate component name".into(),
+            });
+        }
+    }
+    // System-level parameter bindings: names are `component.variable`.
+    if let Some(bindings) = system.child("ParameterBindings") {
+        for b in bindings.children("ParameterBinding") {
+            for p in parse_binding(&cx, b, ssd)? {
+                let target = components
+                    .iter_mut()
+                    .filter(|c| p.name.starts_with(&format!("{}.", c.name)))
+                    .max_by_key(|c| c.name.len());
+                match target {
+                    Some(c) => {
+                        let name = p.name[c.name.len() + 1..].to_owned();
+                        c.parameters.push(ParameterValue { name, ..p });
+                    }
+                    None => {
+                        return Err(cx.invalid(
+                            b,
+                            "ssd:ParameterBinding of the system",
+                            format!(
+                                "parameter {:?} ({}) does not start with a component name \
+                                 followed by a dot",
+                                p.name, p.origin
+                            ),
+                        ));
+                    }
+                }
+            }
+        }
+    }
+    let mut connections = Vec::new();
+    if let Some(conns) = system.child("Connections") {
+        for c in conns.children("Connection") {
+            let start_connector = cx.required(c, "startConnector")?.to_owned();
+            let end_connector = cx.required(c, "endConnector")?.to_owned();
+            let (Some(start_element), Some(end_element)) =
+                (c.attr("startElement"), c.attr("endElement"))
+            else {
+                return Err(cx.invalid(
+                    c,
+                    format!("ssd:Connection {start_connector:?} → {end_connector:?}"),
+                    "connections to the system's own connectors are not supported: name both \
+                     startElement and endElement (component to component)",
+                ));
+            };
+            for (el, role) in [(start_element, "startElement"), (end_element, "endElement")] {
+                if !components.iter().any(|k| k.name == el) {
+                    return Err(cx.invalid(
+                        c,
+                        format!(
+                            "ssd:Connection {start_element}.{start_connector} → \
+                             {end_element}.{end_connector}"
+                        ),
+                        format!(
+                            "{role} {el:?} is not a component of the system (components: {})",
+                            components
+                                .iter()
+                                .map(|k| k.name.as_str())
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        ),
+                    ));
+                }
+            }
+            connections.push(ConnectionDesc {
+                start_element: start_element.to_owned(),
+                start_connector,
+                end_element: end_element.to_owned(),
+                end_connector,
+                line: c.line,
+            });
+        }
+    }
+    let (mut start_time, mut stop_time, mut step_size) = (None, None, None);
+    if let Some(de) = root.child("DefaultExperiment") {
+        start_time = cx.float(de, "startTime")?;
+        stop_time = cx.float(de, "stopTime")?;
+        if let Some(anns) = de.child("Annotations") {
+            for a in anns.children("Annotation") {
+                if a.attr("type") == Some(EXPERIMENT_ANNOTATION) {
+                    if let Some(exp) = a.child("Experiment") {
+                        step_size = cx.float(exp, "stepSize")?;
+                    }
+                }
+            }
+        }
+    }
+    Ok(SystemDescription {
+        name,
+        file: given.to_owned(),
+        ssd_path: ssd.to_owned(),
+        components,
+        connections,
+        start_time,
+        stop_time,
+        step_size,
+        _extracted: None,
+    })
+}
+
+/// Resolve a `source` URI against `base`: a relative path, or a `file:` URI.
+fn resolve_source(base: &Path, source: &str) -> PathBuf {
+    let path = if let Some(rest) = source.strip_prefix("file://") {
+        // file:///abs/path or file://localhost/abs/path
+        let rest = rest.strip_prefix("localhost").unwrap_or(rest);
+        PathBuf::from(percent_decode(rest))
+    } else if let Some(rest) = source.strip_prefix("file:") {
+        PathBuf::from(percent_decode(rest))
+    } else {
+        PathBuf::from(percent_decode(source))
+    };
+    if path.is_absolute() {
+        path
+    } else {
+        base.join(path)
+    }
+}
+
+fn percent_decode(s: &str) -> String {
+    let b = s.as_bytes();
+    let mut out = Vec::with_capacity(b.len());
+    let mut i = 0;
+    while i < b.len() {
+        if b[i] == b'%' && i + 2 < b.len() {
+            if let Some(v) = std::str::from_utf8(&b[i + 1..i + 3])
+                .ok()
+                .and_then(|h| u8::from_str_radix(h, 16).ok())
+            {
+                out.push(v);
+                i += 3;
+                continue;
+            }
+        }
+        out.push(b[i]);
+        i += 1;
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+fn parse_component(
+    cx: &Ctx<'_>,
+    el: &Element,
+    base: &Path,
+    ssd: &Path,
+) -> Result<ComponentDesc, SspError> {
+    let name = cx.required(el, "name")?.to_owned();
+    let what = format!("ssd:Component {name:?}");
+    let source = el
+        .attr("source")
+        .ok_or_else(|| cx.invalid(el, what.clone(), "the required attribute \"source\" is missing"))?
+        .to_owned();
+    let mime_type = el
+        .attr("type")
+        .unwrap_or("application/x-fmu-sharedlibrary")
+        .to_owned();
+    if mime_type != "application/x-fmu-sharedlibrary" {
+        return Err(cx.invalid(
+            el,
+            what,
+            format!("type {mime_type:?} is not supported (only application/x-fmu-sharedlibrary)"),
+        ));
+    }
+    let path = resolve_source(base, &source);
+    if !path.is_file() {
+        return Err(SspError::MissingSource {
+            path: cx.file.to_owned(),
+            line: el.line,
+            component: name,
+            source_uri: source,
+            resolved: path,
+        });
+    }
+    let mut connectors = Vec::new();
+    if let Some(cs) = el.child("Connectors") {
+        for c in cs.children("Connector") {
+            connectors.push(ConnectorDesc {
+                name: cx.required(c, "name")?.to_owned(),
+                kind: cx.required(c, "kind")?.to_owned(),
+                type_name: c
+                    .children
+                    .iter()
+                    .find(|t| {
+                        matches!(
+                            t.name.as_str(),
+                            "Real" | "Integer" | "Boolean" | "String" | "Enumeration" | "Binary"
+                        )
+                    })
+                    .map(|t| t.name.clone()),
+            });
+        }
+    }
+    let mut parameters = Vec::new();
+    if let Some(bs) = el.child("ParameterBindings") {
+        for b in bs.children("ParameterBinding") {
+            parameters.extend(parse_binding(cx, b, ssd)?);
+        }
+    }
+    Ok(ComponentDesc {
+        name,
+        source,
+        path,
+        mime_type,
+        connectors,
+        parameters,
+        line: el.line,
+    })
+}
+
+/// The parameters of one `ssd:ParameterBinding` (inline or from its `source` `.ssv`), with the
+/// binding's `prefix` removed.
+fn parse_binding(
+    cx: &Ctx<'_>,
+    b: &Element,
+    ssd: &Path,
+) -> Result<Vec<ParameterValue>, SspError> {
+    if let Some(t) = b.attr("type") {
+        if t != "application/x-ssp-parameter-set" {
+            return Err(cx.invalid(
+                b,
+                "ssd:ParameterBinding",
+                format!("type {t:?} is not supported (only application/x-ssp-parameter-set)"),
+            ));
+        }
+    }
+    if b.child("ParameterMapping").is_some() {
+        return Err(cx.invalid(
+            b,
+            "ssd:ParameterBinding",
+            "parameter mappings are not supported: name the parameters after the variables",
+        ));
+    }
+    let prefix = b.attr("prefix").unwrap_or("");
+    let mut params = match (b.attr("source"), b.child("ParameterValues")) {
+        (Some(src), _) if !src.is_empty() => {
+            let base = ssd.parent().unwrap_or(Path::new("."));
+            let file = resolve_source(base, src);
+            if !file.is_file() {
+                return Err(cx.invalid(
+                    b,
+                    "ssd:ParameterBinding",
+                    format!("source {src:?} not found (looked for {})", file.display()),
+                ));
+            }
+            let text = read_text(&file)?;
+            let root = parse_dom(&text, &file)?;
+            let cx2 = Ctx { file: &file };
+            parse_parameter_set(&cx2, &root)?
+        }
+        (_, Some(values)) => match values.child("ParameterSet") {
+            Some(set) => parse_parameter_set(cx, set)?,
+            None => Vec::new(),
+        },
+        _ => Vec::new(),
+    };
+    if !prefix.is_empty() {
+        for p in &mut params {
+            match p.name.strip_prefix(prefix) {
+                Some(rest) => p.name = rest.to_owned(),
+                None => {
+                    return Err(cx.invalid(
+                        b,
+                        "ssd:ParameterBinding",
+                        format!("parameter {:?} does not start with prefix {prefix:?}", p.name),
+                    ));
+                }
+            }
+        }
+    }
+    Ok(params)
+}
+
+fn parse_parameter_set(cx: &Ctx<'_>, set: &Element) -> Result<Vec<ParameterValue>, SspError> {
+    if set.name != "ParameterSet" {
+        return Err(cx.invalid(set, set.qname.clone(), "expected an ssv:ParameterSet"));
+    }
+    let mut out = Vec::new();
+    let Some(params) = set.child("Parameters") else {
+        return Ok(out);
+    };
+    for p in params.children("Parameter") {
+        let name = cx.required(p, "name")?.to_owned();
+        let what = format!("ssv:Parameter {name:?}");
+        let Some(v) = p.children.iter().find(|c| c.name != "Annotations") else {
+            return Err(cx.invalid(p, what, "no value element (ssv:Real, ssv:Integer, …)"));
+        };
+        let raw = v.attr("value").ok_or_else(|| {
+            cx.invalid(v, what.clone(), format!("{} has no value attribute", v.qname))
+        })?;
+        let value = match v.name.as_str() {
+            "Real" => raw.trim().parse().map(Value::Real).ok(),
+            "Integer" => raw.trim().parse().map(Value::Integer).ok(),
+            "Boolean" => match raw.trim() {
+                "true" | "1" => Some(Value::Boolean(true)),
+                "false" | "0" => Some(Value::Boolean(false)),
+                _ => None,
+            },
+            "String" => Some(Value::String(raw.to_owned())),
+            other => {
+                return Err(cx.invalid(
+                    v,
+                    what,
+                    format!("parameter type {other} is not supported"),
+                ));
+            }
+        }
+        .ok_or_else(|| {
+            cx.invalid(
+                v,
+                what.clone(),
+                format!("value {raw:?} is not a valid {}", v.name),
+            )
+        })?;
+        out.push(ParameterValue {
+            name,
+            value,
+            origin: format!("{}:{}", cx.file.display(), p.line),
+        });
+    }
+    Ok(out)
+}
+
+// -------------------------------------------------------------------------------------------
+// Archives.
+
+/// Whether `name` is a safe relative path inside an archive (no `..`, not absolute).
+fn safe_entry(name: &str) -> Option<PathBuf> {
+    if name.contains('\\') || name.starts_with('/') || name.contains('\0') {
+        return None;
+    }
+    let p = Path::new(name);
+    let mut out = PathBuf::new();
+    for c in p.components() {
+        match c {
+            PathComponent::Normal(s) => out.push(s),
+            PathComponent::CurDir => {}
+            _ => return None,
+        }
+    }
+    Some(out)
+}
+
+fn extract_ssp(path: &Path) -> Result<TempDir, SspError> {
+    let zip_err = |message: String| SspError::Zip {
+        path: path.to_owned(),
+        message,
+    };
+    let file = File::open(path).map_err(io_err(path))?;
+    let mut zip = zip::ZipArchive::new(file).map_err(|e| zip_err(e.to_string()))?;
+    let dir = tempfile::Builder::new()
+        .prefix("orchestrator-ssp-")
+        .tempdir()
+        .map_err(io_err(path))?;
+    let mut remaining = MAX_SSP_SIZE;
+    for i in 0..zip.len() {
+        let mut entry = zip.by_index(i).map_err(|e| zip_err(e.to_string()))?;
+        let name = entry.name().to_owned();
+        let rel = safe_entry(&name)
+            .ok_or_else(|| zip_err(format!("refusing entry {name:?}: it would leave the archive")))?;
+        if entry.is_symlink() {
+            return Err(zip_err(format!("refusing symbolic link entry {name:?}")));
+        }
+        let target = dir.path().join(&rel);
+        if entry.is_dir() {
+            fs::create_dir_all(&target).map_err(io_err(&target))?;
+            continue;
+        }
+        if let Some(parent) = target.parent() {
+            fs::create_dir_all(parent).map_err(io_err(parent))?;
+        }
+        let mut out = fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&target)
+            .map_err(io_err(&target))?;
+        let copied = io::copy(&mut (&mut entry).take(remaining + 1), &mut out)
+            .map_err(|e| zip_err(format!("entry {name:?}: {e}")))?;
+        if copied > remaining {
+            return Err(zip_err(format!(
+                "more than {MAX_SSP_SIZE} bytes unpacked: refusing the archive"
+            )));
+        }
+        remaining -= copied;
+    }
+    Ok(dir)
+}
+
+/// What [`pack_ssp`] put into the archive.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PackReport {
+    /// The `.ssp` written.
+    pub output: PathBuf,
+    /// `(component, FMU file used, entry in the archive)`.
+    pub fmus: Vec<(String, PathBuf, String)>,
+}
+
+/// Pack `ssd` into a self-contained `.ssp` at `out`: `SystemStructure.ssd` with every component
+/// `source` rewritten to `resources/<file name>`, and those FMUs inside.
+///
+/// Each component's FMU is its resolved `source`, unless `fmus` holds a file with the same file
+/// name, which is used instead (e.g. freshly built FMUs from elsewhere). Components sharing a
+/// source share one entry. `out`'s parent directories are created.
+pub fn pack_ssp(ssd: &Path, fmus: &[PathBuf], out: &Path) -> Result<PackReport, SspError> {
+    let sys = SystemDescription::read(ssd)?;
+    let text = read_text(&sys.ssd_path)?;
+    let mut entries: Vec<(String, PathBuf, String)> = Vec::new();
+    for c in &sys.components {
+        let file_name = c
+            .path
+            .file_name()
+            .map(|f| f.to_string_lossy().into_owned())
+            .unwrap_or_else(|| format!("{}.fmu", c.name));
+        let chosen = fmus
+            .iter()
+            .find(|f| f.file_name().is_some_and(|n| n.to_string_lossy() == file_name))
+            .cloned()
+            .unwrap_or_else(|| c.path.clone());
+        if !chosen.is_file() {
+            return Err(SspError::MissingSource {
+                path: sys.file.clone(),
+                line: c.line,
+                component: c.name.clone(),
+                source_uri: c.source.clone(),
+                resolved: chosen,
+            });
+        }
+        let entry = format!("resources/{file_name}");
+        if let Some((_, other, _)) = entries.iter().find(|(_, _, e)| *e == entry) {
+            if fs::canonicalize(other).ok() != fs::canonicalize(&chosen).ok() {
+                return Err(SspError::Invalid {
+                    path: sys.file.clone(),
+                    line: c.line,
+                    element: format!("ssd:Component {:?}", c.name),
+                    message: format!(
+                        "two different FMUs named {file_name:?}: rename one of them"
+                    ),
+                });
+            }
+        }
+        entries.push((c.name.clone(), chosen, entry));
+    }
+    let rewritten = rewrite_sources(&text, &sys, &entries)?;
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        fs::create_dir_all(dir).map_err(io_err(dir))?;
+    }
+    let file = File::create(out).map_err(io_err(out))?;
+    let mut zip = zip::ZipWriter::new(io::BufWriter::new(file));
+    let zerr = |e: zip::result::ZipError| SspError::Zip {
+        path: out.to_owned(),
+        message: e.to_string(),
+    };
+    let deflated = zip::write::SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Deflated);
+    let stored =
+        zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored);
+    zip.start_file(SSD_NAME, deflated).map_err(zerr)?;
+    zip.write_all(rewritten.as_bytes()).map_err(io_err(out))?;
+    let mut written: Vec<&str> = Vec::new();
+    for (_, fmu, entry) in &entries {
+        if written.contains(&entry.as_str()) {
+            continue;
+        }
+        written.push(entry);
+        zip.start_file(entry.as_str(), stored).map_err(zerr)?;
+        let mut f = File::open(fmu).map_err(io_err(fmu))?;
+        io::copy(&mut f, &mut zip).map_err(io_err(fmu))?;
+    }
+    zip.finish().map_err(zerr)?.flush().map_err(io_err(out))?;
+    Ok(PackReport {
+        output: out.to_owned(),
+        fmus: entries,
+    })
+}
+
+/// The SSD text with the `source` of every `ssd:Component` replaced by its archive entry
+/// (everything else, comments included, kept).
+fn rewrite_sources(
+    text: &str,
+    sys: &SystemDescription,
+    entries: &[(String, PathBuf, String)],
+) -> Result<String, SspError> {
+    let mut reader = Reader::from_str(text);
+    let mut writer = Writer::new(Vec::new());
+    let xml_err = |e: String| SspError::Xml {
+        path: sys.file.clone(),
+        line: 0,
+        message: e,
+    };
+    loop {
+        let ev = reader.read_event().map_err(|e| xml_err(e.to_string()))?;
+        let ev = match ev {
+            Event::Eof => break,
+            Event::Start(e) if local(e.name().as_ref()) == "Component" => {
+                Event::Start(with_source(&e, entries).map_err(xml_err)?)
+            }
+            Event::Empty(e) if local(e.name().as_ref()) == "Component" => {
+                Event::Empty(with_source(&e, entries).map_err(xml_err)?)
+            }
+            other => other,
+        };
+        writer.write_event(ev).map_err(|e| xml_err(e.to_string()))?;
+    }
+    String::from_utf8(writer.into_inner()).map_err(|e| xml_err(e.to_string()))
+}
+
+fn with_source(
+    e: &BytesStart<'_>,
+    entries: &[(String, PathBuf, String)],
+) -> Result<BytesStart<'static>, String> {
+    let mut name = None;
+    for a in e.attributes() {
+        let a = a.map_err(|x| x.to_string())?;
+        if a.key.as_ref() == b"name" {
+            name = Some(a.unescape_value().map_err(|x| x.to_string())?.into_owned());
+        }
+    }
+    let entry = entries
+        .iter()
+        .find(|(c, _, _)| Some(c) == name.as_ref())
+        .map(|(_, _, e)| e.clone());
+    let qname = String::from_utf8_lossy(e.name().as_ref()).into_owned();
+    let mut out = BytesStart::new(qname);
+    for a in e.attributes() {
+        let a = a.map_err(|x| x.to_string())?;
+        if a.key.as_ref() == b"source" {
+            if let Some(entry) = &entry {
+                out.push_attribute(("source", entry.as_str()));
+                continue;
+            }
+        }
+        out.push_attribute(a);
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn entries_outside_the_archive_are_refused() {
+        assert_eq!(safe_entry("resources/a.fmu"), Some(PathBuf::from("resources/a.fmu")));
+        assert_eq!(safe_entry("./x"), Some(PathBuf::from("x")));
+        assert!(safe_entry("../x").is_none());
+        assert!(safe_entry("a/../../x").is_none());
+        assert!(safe_entry("/etc/passwd").is_none());
+        assert!(safe_entry("a\\..\\x").is_none());
+    }
+
+    #[test]
+    fn sources_resolve_relative_paths_and_file_uris() {
+        let base = Path::new("/base/systems");
+        assert_eq!(
+            resolve_source(base, "../target/fmu/A.fmu"),
+            PathBuf::from("/base/systems/../target/fmu/A.fmu")
+        );
+        assert_eq!(resolve_source(base, "file:///x/My%20A.fmu"), PathBuf::from("/x/My A.fmu"));
+        assert_eq!(resolve_source(base, "resources/A.fmu"), base.join("resources/A.fmu"));
+    }
+}
