@@ -1,0 +1,61 @@
+"""XML and packaging gates (TOOLS.md): fmpy's validator (API and CLI) and fmutool's checker."""
+
+from __future__ import annotations
+
+import re
+import zipfile
+
+import pytest
+from fmpy import read_model_description
+from fmpy.validation import validate_fmu
+
+from conftest import run_captured, venv_tool
+
+FMUS = [
+    pytest.param("plant_fmu", "HelicopterPlant", id="HelicopterPlant"),
+    pytest.param("controller_fmu", "LearningController", id="LearningController",
+                 marks=pytest.mark.controller),
+]
+
+# fmutool logs "LEVEL    | message"; anything at ERROR or above is a failed check.
+FMUTOOL_ERROR = re.compile(r"^\s*(ERROR|CRITICAL|FATAL)\b", re.IGNORECASE)
+
+
+@pytest.mark.parametrize("fixture,model_identifier", FMUS)
+def test_fmpy_validate_fmu_finds_no_problems(request, fixture, model_identifier):
+    fmu = request.getfixturevalue(fixture)
+    problems = validate_fmu(str(fmu))
+    assert problems == [], f"fmpy.validation.validate_fmu({fmu.name}):\n" + "\n".join(problems)
+    md = read_model_description(str(fmu), validate=True)
+    assert md.fmiVersion == "2.0"
+    assert md.coSimulation is not None
+    assert md.coSimulation.modelIdentifier == model_identifier
+    assert md.modelExchange is None
+    with zipfile.ZipFile(fmu) as zf:
+        names = zf.namelist()
+    assert "modelDescription.xml" in names
+    assert f"binaries/linux64/{model_identifier}.so" in names
+    assert "documentation/index.html" in names
+
+
+@pytest.mark.parametrize("fixture,model_identifier", FMUS)
+def test_fmpy_validate_cli_exits_zero(request, fixture, model_identifier):
+    fmu = request.getfixturevalue(fixture)
+    proc = run_captured([venv_tool("fmpy"), "validate", fmu])
+    out = proc.stdout + proc.stderr
+    print(out)
+    assert proc.returncode == 0, f"`fmpy validate {fmu.name}` exited {proc.returncode}:\n{out}"
+    assert "No problems found." in proc.stdout, out
+
+
+@pytest.mark.parametrize("fixture,model_identifier", FMUS)
+def test_fmutool_check_passes(request, fixture, model_identifier):
+    fmu = request.getfixturevalue(fixture)
+    proc = run_captured([venv_tool("fmutool"), "-input", fmu, "-check"])
+    out = proc.stdout + proc.stderr
+    print(out)
+    assert proc.returncode == 0, f"`fmutool -input {fmu.name} -check` exited {proc.returncode}:\n{out}"
+    errors = [line for line in out.splitlines() if FMUTOOL_ERROR.match(line)]
+    assert errors == [], "fmutool reported errors:\n" + "\n".join(errors)
+    # The checker really ran (and did not just print its banner).
+    assert re.search(r"no semantic error", out, re.IGNORECASE), out
