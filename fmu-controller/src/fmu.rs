@@ -69,6 +69,10 @@ pub struct ControllerFmu {
     controller: Option<LearningController<Helicopter>>,
     /// Inputs were set since the last step (or nothing was committed yet).
     new_sample: bool,
+    /// Time since the last committed sample, as the sum of the communication step sizes since
+    /// then: the learning interval `h` of the next sample. (`t_k − t_{k−1}` from two rounded
+    /// times is off by ulps, e.g. `0.004 − 0.003 ≠ 0.001`, and the residual divides by it.)
+    interval: f64,
     /// The outputs the getters read (tentative or held).
     visible: Visible,
     /// The reference at the visible sample.
@@ -208,9 +212,10 @@ impl ControllerFmu {
         }
         let (xd, dxd, ddxd) = self.reference_at(t);
         let x = self.x;
+        let h = self.interval;
         let c = self.ensure_controller()?;
         let o = c
-            .compute(t, &x, &xd, &dxd, &ddxd)
+            .compute_with_interval(t, h, &x, &xd, &dxd, &ddxd)
             .map_err(|e| ModelError::error(format!("at t = {t}: {e}")))?;
         self.visible = Visible::from(o);
         self.reference_used = xd;
@@ -608,6 +613,7 @@ impl Model for ControllerFmu {
             resources: resources.map(Path::to_path_buf),
             controller: None,
             new_sample: true,
+            interval: 0.0,
             visible: Visible::default(),
             reference_used: [0.0; 2],
             barrier_warned: false,
@@ -626,9 +632,11 @@ impl Model for ControllerFmu {
         Ok(())
     }
 
-    fn do_step(&mut self, t: f64, _h: f64, ctx: &Context) -> Result<(), ModelError> {
+    fn do_step(&mut self, t: f64, h: f64, ctx: &Context) -> Result<(), ModelError> {
         if !self.new_sample {
-            // No new sample since the last step: hold the voltages.
+            // No new sample since the last step: hold the voltages; the next learning update
+            // spans this step too.
+            self.interval += h;
             return Ok(());
         }
         self.compute_pending(t)?;
@@ -636,6 +644,7 @@ impl Model for ControllerFmu {
             .commit()
             .map_err(|e| ModelError::error(e.to_string()))?;
         self.new_sample = false;
+        self.interval = h;
         self.warn_barrier(ctx);
         Ok(())
     }

@@ -221,7 +221,8 @@ fn bad_parameters_fail_initialization_with_a_message_naming_variable_and_value()
     let fmu = fmu();
     let malformed = std::env::temp_dir().join(format!("malformed-{}.json", std::process::id()));
     std::fs::write(&malformed, "{ \"critic_centers\": [[1, 2], [3]] ").unwrap();
-    let cases: Vec<(Box<dyn Fn(&mut Controller)>, &str)> = vec![
+    type Case = (Box<dyn Fn(&mut Controller)>, &'static str);
+    let cases: Vec<Case> = vec![
         (
             Box::new(|c| c.set("bc", 0.0).map(|_| ()).unwrap()),
             "bc = 0",
@@ -313,13 +314,13 @@ fn without_a_new_sample_a_step_holds_and_learning_spans_the_whole_interval() {
     let mut q = Plant::new();
     for k in 0..6 {
         let t = k as f64 * 1e-3;
-        let u = lib_step(&mut lib, t, &q.x);
+        let u = lib_step(&mut lib, t, 1e-3, &q.x);
         q.step(t, 1e-3, u);
     }
     let u = lib.held_outputs().u.clone();
     q.step(0.006, 1e-3, [u[0], u[1]]);
     assert_eq!(q.x, p.x);
-    let u7 = lib_step(&mut lib, 0.007, &q.x);
+    let u7 = lib_step(&mut lib, 0.007, 1e-3 + 1e-3, &q.x);
     c.set_state(&p.x);
     let o = c.outputs();
     assert_eq!([o[0], o[1]], u7);
@@ -338,9 +339,12 @@ fn library_controller(learning: bool) -> learning_controller::LearningController
     learning_controller::LearningController::new(model, config, net).unwrap()
 }
 
+/// One committed library sample at `t` with learning interval `h` (the FMU passes the sum of
+/// the communication step sizes since the last sample).
 fn lib_step(
     c: &mut learning_controller::LearningController<Helicopter>,
     t: f64,
+    h: f64,
     x: &[f64; 4],
 ) -> [f64; 2] {
     use dynamics::reference::{DEFAULT_OMEGA, DEFAULT_PSI_AMP, DEFAULT_THETA_AMP, Reference};
@@ -351,7 +355,11 @@ fn lib_step(
     );
     let (mut xd, mut dxd, mut ddxd) = ([0.0; 2], [0.0; 2], [0.0; 2]);
     r.sample(t, &mut xd, &mut dxd, &mut ddxd);
-    let u = c.compute(t, x, &xd, &dxd, &ddxd).unwrap().u.clone();
+    let u = c
+        .compute_with_interval(t, h, x, &xd, &dxd, &ddxd)
+        .unwrap()
+        .u
+        .clone();
     c.commit().unwrap();
     [u[0], u[1]]
 }
@@ -364,16 +372,18 @@ fn variable_communication_steps_use_the_actual_interval_like_the_library() {
     let mut lib = library_controller(false);
     let (mut p, mut q) = (Plant::new(), Plant::new());
     let mut t = 0.0;
+    let mut h_prev = 0.0;
     for k in 0..200 {
         let h = if k % 3 == 0 { 2e-3 } else { 1e-3 };
         c.set_state(&p.x);
         let o = c.outputs();
-        let u = lib_step(&mut lib, t, &q.x);
+        let u = lib_step(&mut lib, t, h_prev, &q.x);
         assert_eq!([o[0], o[1]], u, "k = {k}");
         c.inst.do_step(t, h, true).unwrap();
         p.step(t, h, [o[0], o[1]]);
         q.step(t, h, u);
         t += h;
+        h_prev = h;
     }
 }
 
