@@ -29,8 +29,9 @@ enum Cmd {
     Fmu,
     /// Package the FMUs and simulate the plant for a few seconds (the main job, for now).
     Demo,
-    /// Run every test: cargo tests, then the cross-tool tests (fmpy, fmutool, libcosim) in a
-    /// local Python venv (.venv, created on first use with pinned versions).
+    /// Run every test: cargo tests, the rust-fmi importer cross-check (needs libclang-dev), then
+    /// the cross-tool tests (fmpy, fmutool, libcosim) in a local Python venv (.venv, created on
+    /// first use with pinned versions).
     Test {
         /// Skip the Python cross-tool tests.
         #[arg(long)]
@@ -134,6 +135,9 @@ fn main() -> Result<()> {
         Cmd::Test { no_python } => {
             build_fmus()?;
             run(cargo().args(["test", "--workspace", "--release"]))?;
+            // The rust-fmi importer (the Rust ecosystem's FMI master) loads and steps our FMUs.
+            // A separate crate: its bindgen build needs libclang, which the workspace must not.
+            run(cargo().args(["test", "--manifest-path", "tests/rust-fmi/Cargo.toml"]))?;
             if !no_python {
                 python::run_tests()?;
             }
