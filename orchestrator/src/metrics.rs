@@ -108,14 +108,23 @@ impl Metrics {
             ("max_abs_err_psi_deg", self.max_abs_err_psi_deg),
             ("rms_err_theta_deg_last5s", self.rms_err_theta_deg_last5s),
             ("rms_err_psi_deg_last5s", self.rms_err_psi_deg_last5s),
-            ("max_abs_err_theta_deg_last5s", self.max_abs_err_theta_deg_last5s),
-            ("max_abs_err_psi_deg_last5s", self.max_abs_err_psi_deg_last5s),
+            (
+                "max_abs_err_theta_deg_last5s",
+                self.max_abs_err_theta_deg_last5s,
+            ),
+            (
+                "max_abs_err_psi_deg_last5s",
+                self.max_abs_err_psi_deg_last5s,
+            ),
             ("rms_Vp", self.rms_vp),
             ("rms_Vy", self.rms_vy),
             ("max_abs_Vp", self.max_abs_vp),
             ("max_abs_Vy", self.max_abs_vy),
             ("frac_steps_u_saturated", self.frac_steps_u_saturated),
-            ("frac_steps_constraint_violated", self.frac_steps_constraint_violated),
+            (
+                "frac_steps_constraint_violated",
+                self.frac_steps_constraint_violated,
+            ),
             ("mean_residual_norm_last5s", self.mean_residual_norm_last5s),
             ("mean_residual_norm_all", self.mean_residual_norm_all),
             ("final_J_hat", self.final_j_hat),
@@ -130,7 +139,11 @@ fn rms(v: impl Iterator<Item = f64>) -> f64 {
         s += x * x;
         n += 1;
     }
-    if n == 0 { f64::NAN } else { (s / n as f64).sqrt() }
+    if n == 0 {
+        f64::NAN
+    } else {
+        (s / n as f64).sqrt()
+    }
 }
 
 fn max_abs(v: impl Iterator<Item = f64>) -> f64 {
@@ -201,8 +214,14 @@ pub fn compute(series: &TimeSeries, spec: &MetricsSpec) -> Result<Metrics, Metri
     };
 
     let applied = 0..n; // k = 0 … N−1
-    let e_theta: Vec<f64> = applied.clone().map(|k| (theta[k] - theta_d[k]).to_degrees()).collect();
-    let e_psi: Vec<f64> = applied.clone().map(|k| (psi[k] - psi_d[k]).to_degrees()).collect();
+    let e_theta: Vec<f64> = applied
+        .clone()
+        .map(|k| (theta[k] - theta_d[k]).to_degrees())
+        .collect();
+    let e_psi: Vec<f64> = applied
+        .clone()
+        .map(|k| (psi[k] - psi_d[k]).to_degrees())
+        .collect();
     let last: Vec<usize> = applied.clone().filter(|&k| in_last(k)).collect();
     let saturated = applied
         .clone()
@@ -234,7 +253,10 @@ pub fn compute(series: &TimeSeries, spec: &MetricsSpec) -> Result<Metrics, Metri
         frac_steps_u_saturated: saturated as f64 / n as f64,
         frac_steps_constraint_violated: violated as f64 / n as f64,
         mean_residual_norm_last5s: mean(
-            updates.clone().filter(|&k| in_last_update(k)).map(|k| residual[k]),
+            updates
+                .clone()
+                .filter(|&k| in_last_update(k))
+                .map(|k| residual[k]),
         ),
         mean_residual_norm_all: mean(updates.map(|k| residual[k])),
         final_j_hat: j_hat[n],
@@ -279,7 +301,9 @@ mod tests {
             ts.push_row(
                 k,
                 kf,
-                &[theta, psi, 0.1, 0.2, vp, -1.0, 0.0, 0.0, kf, -kf, kf, 0.5, -0.5],
+                &[
+                    theta, psi, 0.1, 0.2, vp, -1.0, 0.0, 0.0, kf, -kf, kf, 0.5, -0.5,
+                ],
             );
         }
         ts
@@ -310,7 +334,13 @@ mod tests {
         assert_eq!(m.final_state_at_t, [0.08, 0.0, 0.1, 0.2]);
         assert_eq!(m.final_f_hat, [0.5, -0.5]);
         let json = serde_json::to_value(&m).unwrap();
-        for key in ["final_J_hat", "rms_Vp", "max_abs_Vy", "final_state_at_T", "T"] {
+        for key in [
+            "final_J_hat",
+            "rms_Vp",
+            "max_abs_Vy",
+            "final_state_at_T",
+            "T",
+        ] {
             assert!(json.get(key).is_some(), "{key}");
         }
     }

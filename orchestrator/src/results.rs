@@ -64,7 +64,7 @@ impl<W: Write> Observer for CsvWriter<W> {
     }
 
     fn wants(&self, k: u64) -> bool {
-        k % self.interval == 0 || k == self.steps
+        k.is_multiple_of(self.interval) || k == self.steps
     }
 
     fn record(&mut self, _k: u64, time: f64, values: &[f64]) -> io::Result<()> {
@@ -223,7 +223,7 @@ impl Observer for TimeSeries {
     }
 
     fn wants(&self, k: u64) -> bool {
-        k % self.interval == 0 || self.grid.is_some_and(|g| k == g.steps)
+        k.is_multiple_of(self.interval) || self.grid.is_some_and(|g| k == g.steps)
     }
 
     fn record(&mut self, k: u64, time: f64, values: &[f64]) -> io::Result<()> {

@@ -221,7 +221,10 @@ impl SystemDescription {
             let mut sys = parse_ssd_file(&ssd, dir.path(), path)?;
             sys._extracted = Some(dir);
             Ok(sys)
-        } else if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("ssp")) {
+        } else if path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("ssp"))
+        {
             Err(SspError::Zip {
                 path: path.to_owned(),
                 message: "the file is not a zip archive".into(),
@@ -354,14 +357,12 @@ fn parse_dom(text: &str, file: &Path) -> Result<Element, SspError> {
                     }
                 }
             }
-            Event::Text(t) => {
-                if stack.is_empty() && !t.iter().all(u8::is_ascii_whitespace) {
-                    return Err(SspError::Xml {
-                        path: file.to_owned(),
-                        line: line_of(text, at),
-                        message: "text outside the root element".into(),
-                    });
-                }
+            Event::Text(t) if stack.is_empty() && !t.iter().all(u8::is_ascii_whitespace) => {
+                return Err(SspError::Xml {
+                    path: file.to_owned(),
+                    line: line_of(text, at),
+                    message: "text outside the root element".into(),
+                });
             }
             Event::Eof => break,
             _ => {}
@@ -389,7 +390,12 @@ struct Ctx<'a> {
 }
 
 impl Ctx<'_> {
-    fn invalid(&self, el: &Element, what: impl Into<String>, message: impl Into<String>) -> SspError {
+    fn invalid(
+        &self,
+        el: &Element,
+        what: impl Into<String>,
+        message: impl Into<String>,
+    ) -> SspError {
         SspError::Invalid {
             path: self.file.to_owned(),
             line: el.line,
@@ -412,7 +418,11 @@ impl Ctx<'_> {
         match el.attr(key) {
             None => Ok(None),
             Some(v) => v.trim().parse::<f64>().map(Some).map_err(|_| {
-                self.invalid(el, el.qname.clone(), format!("{key} = {v:?} is not a number"))
+                self.invalid(
+                    el,
+                    el.qname.clone(),
+                    format!("{key} = {v:?} is not a number"),
+                )
             }),
         }
     }
@@ -559,10 +569,10 @@ fn parse_ssd_file(ssd: &Path, base: &Path, given: &Path) -> Result<SystemDescrip
         stop_time = cx.float(de, "stopTime")?;
         if let Some(anns) = de.child("Annotations") {
             for a in anns.children("Annotation") {
-                if a.attr("type") == Some(EXPERIMENT_ANNOTATION) {
-                    if let Some(exp) = a.child("Experiment") {
-                        step_size = cx.float(exp, "stepSize")?;
-                    }
+                if a.attr("type") == Some(EXPERIMENT_ANNOTATION)
+                    && let Some(exp) = a.child("Experiment")
+                {
+                    step_size = cx.float(exp, "stepSize")?;
                 }
             }
         }
@@ -603,15 +613,15 @@ fn percent_decode(s: &str) -> String {
     let mut out = Vec::with_capacity(b.len());
     let mut i = 0;
     while i < b.len() {
-        if b[i] == b'%' && i + 2 < b.len() {
-            if let Some(v) = std::str::from_utf8(&b[i + 1..i + 3])
+        if b[i] == b'%'
+            && i + 2 < b.len()
+            && let Some(v) = std::str::from_utf8(&b[i + 1..i + 3])
                 .ok()
                 .and_then(|h| u8::from_str_radix(h, 16).ok())
-            {
-                out.push(v);
-                i += 3;
-                continue;
-            }
+        {
+            out.push(v);
+            i += 3;
+            continue;
         }
         out.push(b[i]);
         i += 1;
@@ -629,7 +639,13 @@ fn parse_component(
     let what = format!("ssd:Component {name:?}");
     let source = el
         .attr("source")
-        .ok_or_else(|| cx.invalid(el, what.clone(), "the required attribute \"source\" is missing"))?
+        .ok_or_else(|| {
+            cx.invalid(
+                el,
+                what.clone(),
+                "the required attribute \"source\" is missing",
+            )
+        })?
         .to_owned();
     let mime_type = el
         .attr("type")
@@ -690,19 +706,15 @@ fn parse_component(
 
 /// The parameters of one `ssd:ParameterBinding` (inline or from its `source` `.ssv`), with the
 /// binding's `prefix` removed.
-fn parse_binding(
-    cx: &Ctx<'_>,
-    b: &Element,
-    ssd: &Path,
-) -> Result<Vec<ParameterValue>, SspError> {
-    if let Some(t) = b.attr("type") {
-        if t != "application/x-ssp-parameter-set" {
-            return Err(cx.invalid(
-                b,
-                "ssd:ParameterBinding",
-                format!("type {t:?} is not supported (only application/x-ssp-parameter-set)"),
-            ));
-        }
+fn parse_binding(cx: &Ctx<'_>, b: &Element, ssd: &Path) -> Result<Vec<ParameterValue>, SspError> {
+    if let Some(t) = b.attr("type")
+        && t != "application/x-ssp-parameter-set"
+    {
+        return Err(cx.invalid(
+            b,
+            "ssd:ParameterBinding",
+            format!("type {t:?} is not supported (only application/x-ssp-parameter-set)"),
+        ));
     }
     if b.child("ParameterMapping").is_some() {
         return Err(cx.invalid(
@@ -742,7 +754,10 @@ fn parse_binding(
                     return Err(cx.invalid(
                         b,
                         "ssd:ParameterBinding",
-                        format!("parameter {:?} does not start with prefix {prefix:?}", p.name),
+                        format!(
+                            "parameter {:?} does not start with prefix {prefix:?}",
+                            p.name
+                        ),
                     ));
                 }
             }
@@ -766,7 +781,11 @@ fn parse_parameter_set(cx: &Ctx<'_>, set: &Element) -> Result<Vec<ParameterValue
             return Err(cx.invalid(p, what, "no value element (ssv:Real, ssv:Integer, …)"));
         };
         let raw = v.attr("value").ok_or_else(|| {
-            cx.invalid(v, what.clone(), format!("{} has no value attribute", v.qname))
+            cx.invalid(
+                v,
+                what.clone(),
+                format!("{} has no value attribute", v.qname),
+            )
         })?;
         let value = match v.name.as_str() {
             "Real" => raw.trim().parse().map(Value::Real).ok(),
@@ -836,8 +855,11 @@ fn extract_ssp(path: &Path) -> Result<TempDir, SspError> {
     for i in 0..zip.len() {
         let mut entry = zip.by_index(i).map_err(|e| zip_err(e.to_string()))?;
         let name = entry.name().to_owned();
-        let rel = safe_entry(&name)
-            .ok_or_else(|| zip_err(format!("refusing entry {name:?}: it would leave the archive")))?;
+        let rel = safe_entry(&name).ok_or_else(|| {
+            zip_err(format!(
+                "refusing entry {name:?}: it would leave the archive"
+            ))
+        })?;
         if entry.is_symlink() {
             return Err(zip_err(format!("refusing symbolic link entry {name:?}")));
         }
@@ -893,7 +915,10 @@ pub fn pack_ssp(ssd: &Path, fmus: &[PathBuf], out: &Path) -> Result<PackReport, 
             .unwrap_or_else(|| format!("{}.fmu", c.name));
         let chosen = fmus
             .iter()
-            .find(|f| f.file_name().is_some_and(|n| n.to_string_lossy() == file_name))
+            .find(|f| {
+                f.file_name()
+                    .is_some_and(|n| n.to_string_lossy() == file_name)
+            })
             .cloned()
             .unwrap_or_else(|| c.path.clone());
         if !chosen.is_file() {
@@ -906,17 +931,15 @@ pub fn pack_ssp(ssd: &Path, fmus: &[PathBuf], out: &Path) -> Result<PackReport, 
             });
         }
         let entry = format!("resources/{file_name}");
-        if let Some((_, other, _)) = entries.iter().find(|(_, _, e)| *e == entry) {
-            if fs::canonicalize(other).ok() != fs::canonicalize(&chosen).ok() {
-                return Err(SspError::Invalid {
-                    path: sys.file.clone(),
-                    line: c.line,
-                    element: format!("ssd:Component {:?}", c.name),
-                    message: format!(
-                        "two different FMUs named {file_name:?}: rename one of them"
-                    ),
-                });
-            }
+        if let Some((_, other, _)) = entries.iter().find(|(_, _, e)| *e == entry)
+            && fs::canonicalize(other).ok() != fs::canonicalize(&chosen).ok()
+        {
+            return Err(SspError::Invalid {
+                path: sys.file.clone(),
+                line: c.line,
+                element: format!("ssd:Component {:?}", c.name),
+                message: format!("two different FMUs named {file_name:?}: rename one of them"),
+            });
         }
         entries.push((c.name.clone(), chosen, entry));
     }
@@ -1003,11 +1026,11 @@ fn with_source(
     let mut out = BytesStart::new(qname);
     for a in e.attributes() {
         let a = a.map_err(|x| x.to_string())?;
-        if a.key.as_ref() == b"source" {
-            if let Some(entry) = &entry {
-                out.push_attribute(("source", entry.as_str()));
-                continue;
-            }
+        if a.key.as_ref() == b"source"
+            && let Some(entry) = &entry
+        {
+            out.push_attribute(("source", entry.as_str()));
+            continue;
         }
         out.push_attribute(a);
     }
@@ -1020,7 +1043,10 @@ mod tests {
 
     #[test]
     fn entries_outside_the_archive_are_refused() {
-        assert_eq!(safe_entry("resources/a.fmu"), Some(PathBuf::from("resources/a.fmu")));
+        assert_eq!(
+            safe_entry("resources/a.fmu"),
+            Some(PathBuf::from("resources/a.fmu"))
+        );
         assert_eq!(safe_entry("./x"), Some(PathBuf::from("x")));
         assert!(safe_entry("../x").is_none());
         assert!(safe_entry("a/../../x").is_none());
@@ -1035,7 +1061,13 @@ mod tests {
             resolve_source(base, "../target/fmu/A.fmu"),
             PathBuf::from("/base/systems/../target/fmu/A.fmu")
         );
-        assert_eq!(resolve_source(base, "file:///x/My%20A.fmu"), PathBuf::from("/x/My A.fmu"));
-        assert_eq!(resolve_source(base, "resources/A.fmu"), base.join("resources/A.fmu"));
+        assert_eq!(
+            resolve_source(base, "file:///x/My%20A.fmu"),
+            PathBuf::from("/x/My A.fmu")
+        );
+        assert_eq!(
+            resolve_source(base, "resources/A.fmu"),
+            base.join("resources/A.fmu")
+        );
     }
 }

@@ -43,7 +43,7 @@ pub enum LoadError {
         /// FMU file.
         path: PathBuf,
         /// The importer's error.
-        source: ImportError,
+        source: Box<ImportError>,
     },
     /// A connection or binding in the system file that does not fit the FMUs.
     #[error("{file}:{line}: {message}")]
@@ -153,7 +153,9 @@ pub struct Scenario {
 }
 
 fn is_fmu_file(path: &Path) -> bool {
-    path.extension().is_some_and(|e| e.eq_ignore_ascii_case("fmu")) || path.is_dir()
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("fmu"))
+        || path.is_dir()
 }
 
 impl Scenario {
@@ -167,7 +169,7 @@ impl Scenario {
                     .map(|s| s.to_string_lossy().into_owned())
                     .unwrap_or_default(),
                 path: path.to_owned(),
-                source,
+                source: Box::new(source),
             })?;
             let name = fmu.model_identifier().to_owned();
             let info = ModelInfo::from_description(fmu.model_description());
@@ -201,7 +203,7 @@ impl Scenario {
                     let f = Fmu::open(&c.path).map_err(|source| LoadError::Import {
                         component: c.name.clone(),
                         path: c.path.clone(),
-                        source,
+                        source: Box::new(source),
                     })?;
                     opened.insert(key, f.clone());
                     f
@@ -364,14 +366,17 @@ impl Scenario {
         };
         let mut target = None;
         for (i, c) in self.components.iter().enumerate() {
-            if let Some(var) = p.name.strip_prefix(&format!("{}.", c.name)) {
-                if c.info.variable(var).is_some() {
-                    target = Some((i, var.to_owned()));
-                    break;
-                }
+            if let Some(var) = p.name.strip_prefix(&format!("{}.", c.name))
+                && c.info.variable(var).is_some()
+            {
+                target = Some((i, var.to_owned()));
+                break;
             }
         }
-        if target.is_none() && self.components.len() == 1 && self.components[0].info.variable(&p.name).is_some() {
+        if target.is_none()
+            && self.components.len() == 1
+            && self.components[0].info.variable(&p.name).is_some()
+        {
             target = Some((0, p.name.clone()));
         }
         let Some((i, var)) = target else {
@@ -449,8 +454,7 @@ impl Scenario {
             step,
             tolerance,
         };
-        e.grid()
-            .map_err(|m| LoadError::Experiment(m.to_string()))?;
+        e.grid().map_err(|m| LoadError::Experiment(m.to_string()))?;
         Ok(e)
     }
 
@@ -472,7 +476,7 @@ impl Scenario {
                 LoadError::Import {
                     component: c.name.clone(),
                     path: c.fmu.source().to_owned(),
-                    source,
+                    source: Box::new(source),
                 }
             })?;
             b.add_component(c.name.clone(), Box::new(slave))?;

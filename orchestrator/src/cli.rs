@@ -1,0 +1,853 @@
+//! The `orchestrator` command line: `run`, `info`, `validate`, `compare`, `pack-ssp`.
+//!
+//! Every subcommand is a library function taking its parsed arguments, so tests and `cargo
+//! xtask` can call them without a process. Errors are `anyhow` here (the CLI edge); an error
+//! whose root is a [`UsageError`] (or a usage-kind [`LoadError`]) exits with code 2.
+
+use std::fmt;
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use fmi2::import::Fmu;
+use fmi2::model_description::Causality;
+
+use crate::algorithm::Algorithm;
+use crate::metrics::{self, Metrics, MetricsSpec};
+use crate::observer::{Column, Grid, Observer};
+use crate::plots;
+use crate::results::{CsvWriter, TimeSeries};
+use crate::slave::{ModelInfo, Value, base_type_name, causality_name};
+use crate::ssp;
+use crate::system::{
+    ExperimentSettings, LoadError, ParamOverride, Scenario, SourceKind, output_every,
+};
+
+const EXIT_CODES: &str = "\
+Exit codes:
+  0  success (validate: no problem found)
+  1  the simulation or validation failed (bad FMU or system file, FMU error, problems found)
+  2  usage error (bad flag or argument, unknown --param name, unparsable --param value,
+     output interval not a multiple of the step size)
+
+Logging: -v shows progress information, -vv debug messages (including every FMU log message,
+with FMU debug logging switched on), -q only errors. RUST_LOG overrides both.";
+
+/// FMI 2.0 co-simulation master: run FMUs and SSP systems, inspect and validate FMUs, and
+/// compare the learning controller with learning on and off.
+#[derive(Debug, Parser)]
+#[command(name = "orchestrator", version, after_help = EXIT_CODES, propagate_version = true)]
+pub struct Cli {
+    /// More log output (repeat for more: -v info, -vv debug, -vvv trace).
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    pub verbose: u8,
+    /// Only log errors.
+    #[arg(short, long, global = true, conflicts_with = "verbose")]
+    pub quiet: bool,
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Simulate a system (.ssp or .ssd) or a single FMU and write the results as CSV.
+    Run(RunArgs),
+    /// Show an FMU's model information, capabilities and variables.
+    Info(InfoArgs),
+    /// Check an FMU or a system (.ssp/.ssd) and list every problem found.
+    Validate(ValidateArgs),
+    /// Run the helicopter system with learning on and off: CSVs, metrics.json, plots and a table.
+    Compare(CompareArgs),
+    /// Pack a .ssd and its FMUs into a self-contained .ssp archive.
+    PackSsp(PackArgs),
+}
+
+/// Master algorithm choice on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ValueEnum)]
+pub enum AlgorithmArg {
+    /// Exchange values in dependency order (outputs feeding direct-feedthrough inputs first),
+    /// then step every FMU.
+    #[default]
+    GaussSeidel,
+    /// Read every connected output, then set every input, then step (one-step delay on every
+    /// connection).
+    Jacobi,
+}
+
+impl From<AlgorithmArg> for Algorithm {
+    fn from(a: AlgorithmArg) -> Algorithm {
+        match a {
+            AlgorithmArg::GaussSeidel => Algorithm::GaussSeidel,
+            AlgorithmArg::Jacobi => Algorithm::Jacobi,
+        }
+    }
+}
+
+/// Experiment flags shared by `run` and `compare`.
+#[derive(Debug, Clone, Args, Default)]
+pub struct ExperimentArgs {
+    /// Start time in seconds [default: from the system file, else the FMU's DefaultExperiment,
+    /// else 0].
+    #[arg(long, value_name = "S")]
+    pub start_time: Option<f64>,
+    /// Stop time in seconds [default: from the system file, else the FMU's DefaultExperiment,
+    /// else 1].
+    #[arg(long, value_name = "S")]
+    pub stop_time: Option<f64>,
+    /// Communication step size in seconds; stop − start must be a whole number of steps
+    /// [default: from the system file, else the FMU's DefaultExperiment, else 1/500 of the run].
+    #[arg(long, value_name = "H")]
+    pub step_size: Option<f64>,
+    /// Write a CSV row every D seconds (and always at the stop time); D must be a multiple of
+    /// the step size [default: every step].
+    #[arg(long, value_name = "D")]
+    pub output_interval: Option<f64>,
+    /// Set a parameter, input or start value before initialization: component.variable=value
+    /// (for a single FMU, the component name may be left out). The value is parsed by the
+    /// variable's declared type: Real (e.g. 1.2, 3e-4), Integer (e.g. 42), Boolean (true or
+    /// false), String (the text as is). Overrides the system's parameter bindings. Repeatable.
+    #[arg(long = "param", short = 'p', value_name = "COMPONENT.VARIABLE=VALUE")]
+    pub params: Vec<String>,
+    /// Master algorithm.
+    #[arg(long, value_enum, default_value = "gauss-seidel")]
+    pub algorithm: AlgorithmArg,
+}
+
+/// `orchestrator run`.
+#[derive(Debug, Clone, Args)]
+pub struct RunArgs {
+    /// The system (.ssp archive or bare .ssd, whose FMU sources are relative to it) or a single
+    /// .fmu to simulate.
+    pub path: PathBuf,
+    /// Experiment settings and overrides.
+    #[command(flatten)]
+    pub experiment: ExperimentArgs,
+    /// CSV results file (header time,<component>.<variable>,…; every output of every
+    /// component).
+    #[arg(long, short = 'o', value_name = "FILE", default_value = "results.csv")]
+    pub output: PathBuf,
+}
+
+/// `orchestrator info`.
+#[derive(Debug, Clone, Args)]
+pub struct InfoArgs {
+    /// The .fmu (or an extracted FMU directory).
+    pub fmu: PathBuf,
+}
+
+/// `orchestrator validate`.
+#[derive(Debug, Clone, Args)]
+pub struct ValidateArgs {
+    /// A .fmu, or a system (.ssp/.ssd): the system file, every FMU it names, the connections,
+    /// the parameter bindings and the ordering (algebraic loops) are checked.
+    pub path: PathBuf,
+}
+
+/// `orchestrator compare`.
+#[derive(Debug, Clone, Args)]
+pub struct CompareArgs {
+    /// The helicopter system (.ssp or .ssd) with a plant and a learning controller.
+    #[arg(default_value = "systems/helicopter.ssd")]
+    pub system: PathBuf,
+    /// Output folder: learning_on.csv, learning_off.csv, metrics.json and the PNG plots.
+    #[arg(long, value_name = "DIR", default_value = "results")]
+    pub out: PathBuf,
+    /// Name of the plant component.
+    #[arg(long, default_value = "plant")]
+    pub plant: String,
+    /// Name of the controller component (its `learning` parameter is switched).
+    #[arg(long, default_value = "controller")]
+    pub controller: String,
+    /// Skip the PNG plots.
+    #[arg(long)]
+    pub no_plots: bool,
+    /// Experiment settings and overrides (applied to both runs).
+    #[command(flatten)]
+    pub experiment: ExperimentArgs,
+}
+
+/// `orchestrator pack-ssp`.
+#[derive(Debug, Clone, Args)]
+pub struct PackArgs {
+    /// The .ssd to pack (component sources relative to it).
+    pub ssd: PathBuf,
+    /// The .ssp to write.
+    #[arg(
+        long,
+        short = 'o',
+        value_name = "FILE",
+        default_value = "target/ssp/helicopter.ssp"
+    )]
+    pub out: PathBuf,
+    /// Use this FMU instead of a component source with the same file name (repeatable).
+    #[arg(long = "fmu", value_name = "FILE")]
+    pub fmus: Vec<PathBuf>,
+}
+
+/// A mistake in the command-line arguments (exit code 2).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct UsageError(pub String);
+
+impl fmt::Display for UsageError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for UsageError {}
+
+/// The exit code for an error: 2 for usage errors, 1 otherwise.
+pub fn exit_code(e: &anyhow::Error) -> u8 {
+    for cause in e.chain() {
+        if cause.downcast_ref::<UsageError>().is_some() {
+            return 2;
+        }
+        if let Some(l) = cause.downcast_ref::<LoadError>()
+            && l.is_usage()
+        {
+            return 2;
+        }
+    }
+    1
+}
+
+/// Run a parsed command line.
+pub fn execute(cli: &Cli) -> Result<()> {
+    match &cli.command {
+        Command::Run(a) => run(a).map(|_| ()),
+        Command::Info(a) => info(a, &mut std::io::stdout().lock()),
+        Command::Validate(a) => {
+            let problems = validate(&a.path);
+            let mut out = std::io::stdout().lock();
+            if problems.is_empty() {
+                writeln!(out, "{}: no problems found", a.path.display())?;
+                Ok(())
+            } else {
+                for p in &problems {
+                    writeln!(out, "problem: {p}")?;
+                }
+                bail!(
+                    "{}: {} problem{} found",
+                    a.path.display(),
+                    problems.len(),
+                    if problems.len() == 1 { "" } else { "s" }
+                )
+            }
+        }
+        Command::Compare(a) => compare(a).map(|_| ()),
+        Command::PackSsp(a) => {
+            let r = ssp::pack_ssp(&a.ssd, &a.fmus, &a.out)?;
+            println!("wrote {}", r.output.display());
+            for (c, f, e) in &r.fmus {
+                println!("  {c}: {} → {e}", f.display());
+            }
+            Ok(())
+        }
+    }
+}
+
+fn parse_params(args: &[String]) -> Result<Vec<ParamOverride>> {
+    args.iter()
+        .map(|a| ParamOverride::parse(a).map_err(|m| UsageError(format!("--param {m}")).into()))
+        .collect()
+}
+
+fn settings(a: &ExperimentArgs) -> ExperimentSettings {
+    ExperimentSettings {
+        start: a.start_time,
+        stop: a.stop_time,
+        step: a.step_size,
+    }
+}
+
+/// A progress bar on stderr for runs longer than about a second, only when stdout is a
+/// terminal (and not with `-q`).
+pub struct Progress {
+    bar: indicatif::ProgressBar,
+    enabled: bool,
+    shown: bool,
+    started: Instant,
+    label: String,
+}
+
+impl Progress {
+    /// A progress reporter labelled `label` (shown only if `enabled`).
+    pub fn new(label: &str, enabled: bool) -> Self {
+        Progress {
+            bar: indicatif::ProgressBar::hidden(),
+            enabled,
+            shown: false,
+            started: Instant::now(),
+            label: label.to_owned(),
+        }
+    }
+}
+
+impl Observer for Progress {
+    fn start(&mut self, _columns: &[Column], grid: &Grid) -> std::io::Result<()> {
+        self.bar.set_length(grid.steps);
+        self.started = Instant::now();
+        Ok(())
+    }
+
+    fn wants(&self, _k: u64) -> bool {
+        false
+    }
+
+    fn record(&mut self, _k: u64, _t: f64, _v: &[f64]) -> std::io::Result<()> {
+        Ok(())
+    }
+
+    fn step_done(&mut self, k: u64) {
+        if !k.is_multiple_of(512) {
+            return;
+        }
+        if !self.shown && self.enabled && self.started.elapsed() > Duration::from_secs(1) {
+            self.shown = true;
+            self.bar
+                .set_draw_target(indicatif::ProgressDrawTarget::stderr());
+            self.bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{msg} [{bar:40}] {pos}/{len} steps ({eta} left)",
+                )
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                .progress_chars("=> "),
+            );
+            self.bar.set_message(self.label.clone());
+        }
+        self.bar.set_position(k);
+    }
+
+    fn finish(&mut self) -> std::io::Result<()> {
+        self.bar.finish_and_clear();
+        Ok(())
+    }
+}
+
+fn progress_enabled() -> bool {
+    std::io::stdout().is_terminal() && log::max_level() >= log::LevelFilter::Warn
+}
+
+/// What `run` did.
+#[derive(Debug, Clone)]
+pub struct RunReport {
+    /// The CSV written.
+    pub output: PathBuf,
+    /// Steps taken.
+    pub steps: u64,
+    /// Wall time.
+    pub wall_time: Duration,
+}
+
+/// `orchestrator run`.
+pub fn run(a: &RunArgs) -> Result<RunReport> {
+    let overrides = parse_params(&a.experiment.params)?;
+    let scenario = Scenario::load(&a.path)?;
+    let exp = scenario.experiment(&settings(&a.experiment))?;
+    let every = output_every(a.experiment.output_interval, exp.step)?;
+    let mut master = scenario.build(a.experiment.algorithm.into(), &overrides, debug_logging())?;
+    let mut csv = CsvWriter::create(&a.output, every)
+        .with_context(|| format!("cannot write {}", a.output.display()))?;
+    let mut progress = Progress::new("run", progress_enabled());
+    log::info!(
+        "{}: t = {} … {} s, h = {} s, {} algorithm",
+        a.path.display(),
+        exp.start,
+        exp.stop,
+        exp.step,
+        master.algorithm()
+    );
+    let result = master.run(&exp, &mut [&mut csv, &mut progress]);
+    match result {
+        Ok(summary) => {
+            println!(
+                "{}: {} steps in {:.3} s → {}",
+                a.path.display(),
+                summary.steps,
+                summary.wall_time.as_secs_f64(),
+                a.output.display()
+            );
+            Ok(RunReport {
+                output: a.output.clone(),
+                steps: summary.steps,
+                wall_time: summary.wall_time,
+            })
+        }
+        Err(e) => Err(anyhow::Error::new(e).context(format!(
+            "simulation of {} failed (results up to the failure are in {})",
+            a.path.display(),
+            a.output.display()
+        ))),
+    }
+}
+
+fn debug_logging() -> bool {
+    log::max_level() >= log::LevelFilter::Debug
+}
+
+/// `orchestrator info`: writes the model information to `out`.
+pub fn info(a: &InfoArgs, out: &mut dyn Write) -> Result<()> {
+    let fmu = Fmu::open(&a.fmu)?;
+    let md = fmu.model_description();
+    writeln!(out, "Model            {}", md.model_name)?;
+    if let Some(d) = &md.description {
+        writeln!(out, "Description      {d}")?;
+    }
+    writeln!(out, "FMI version      {}", md.fmi_version)?;
+    writeln!(out, "GUID             {}", md.guid)?;
+    for (k, v) in [
+        ("Author", &md.author),
+        ("Version", &md.version),
+        ("Generation tool", &md.generation_tool),
+        ("Generated", &md.generation_date_and_time),
+    ] {
+        if let Some(v) = v {
+            writeln!(out, "{k:<16} {v}")?;
+        }
+    }
+    writeln!(out, "File             {}", a.fmu.display())?;
+    if let Some(cs) = &md.co_simulation {
+        writeln!(
+            out,
+            "\nCo-simulation    modelIdentifier {}",
+            cs.model_identifier
+        )?;
+        for (k, v) in [
+            (
+                "canHandleVariableCommunicationStepSize",
+                cs.can_handle_variable_communication_step_size,
+            ),
+            ("canGetAndSetFMUstate", cs.can_get_and_set_fmu_state),
+            ("canSerializeFMUstate", cs.can_serialize_fmu_state),
+            (
+                "canBeInstantiatedOnlyOncePerProcess",
+                cs.can_be_instantiated_only_once_per_process,
+            ),
+            ("needsExecutionTool", cs.needs_execution_tool),
+            ("canInterpolateInputs", cs.can_interpolate_inputs),
+            ("canRunAsynchronuously", cs.can_run_asynchronuously),
+            (
+                "canNotUseMemoryManagementFunctions",
+                cs.can_not_use_memory_management_functions,
+            ),
+            (
+                "providesDirectionalDerivative",
+                cs.provides_directional_derivative,
+            ),
+        ] {
+            writeln!(out, "  {k:<40} {v}")?;
+        }
+        writeln!(
+            out,
+            "  {:<40} {}",
+            "maxOutputDerivativeOrder", cs.max_output_derivative_order
+        )?;
+    }
+    if md.model_exchange_identifier.is_some() {
+        writeln!(out, "Model exchange   yes (not used by this tool)")?;
+    }
+    if let Some(de) = &md.default_experiment {
+        let f = |v: Option<f64>| v.map_or("-".to_owned(), |v| format!("{v}"));
+        writeln!(
+            out,
+            "\nDefault experiment  start {}  stop {}  step {}  tolerance {}",
+            f(de.start_time),
+            f(de.stop_time),
+            f(de.step_size),
+            f(de.tolerance)
+        )?;
+    }
+    let info = ModelInfo::from_description(md);
+    writeln!(out, "\nVariables ({})", info.variables.len())?;
+    let rows: Vec<[String; 8]> = info
+        .variables
+        .iter()
+        .map(|v| {
+            let deps = if v.causality == Causality::Output {
+                match &v.dependencies {
+                    None => "all inputs".to_owned(),
+                    Some(d) if d.is_empty() => "none".to_owned(),
+                    Some(d) => d
+                        .iter()
+                        .map(|&i| info.variables[i].name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(" "),
+                }
+            } else {
+                String::new()
+            };
+            [
+                v.name.clone(),
+                v.value_reference.to_string(),
+                base_type_name(v.base_type).to_owned(),
+                causality_name(v.causality).to_owned(),
+                format!("{:?}", v.variability).to_lowercase(),
+                v.start.as_ref().map(Value::to_string).unwrap_or_default(),
+                v.unit.clone().unwrap_or_default(),
+                deps,
+            ]
+        })
+        .collect();
+    let header = [
+        "name",
+        "vr",
+        "type",
+        "causality",
+        "variability",
+        "start",
+        "unit",
+        "depends on",
+    ];
+    let mut widths: Vec<usize> = header.iter().map(|h| h.chars().count()).collect();
+    for r in &rows {
+        for (w, c) in widths.iter_mut().zip(r) {
+            *w = (*w).max(c.chars().count());
+        }
+    }
+    let line = |cells: &[&str], out: &mut dyn Write| -> std::io::Result<()> {
+        let mut s = String::new();
+        for (i, (c, w)) in cells.iter().zip(&widths).enumerate() {
+            if i + 1 == cells.len() {
+                s.push_str(c);
+            } else {
+                s.push_str(&format!("{c:<w$}  "));
+            }
+        }
+        writeln!(out, "  {}", s.trim_end())
+    };
+    line(&header, out)?;
+    for r in &rows {
+        let cells: Vec<&str> = r.iter().map(String::as_str).collect();
+        line(&cells, out)?;
+    }
+    Ok(())
+}
+
+/// Problems of one FMU: opening, the description (`fmi2::model_description::read::validate`),
+/// the binary (every FMI 2.0 function exported) and instantiation.
+fn validate_fmu(path: &Path, prefix: &str) -> Vec<String> {
+    let mut problems = Vec::new();
+    let fmu = match Fmu::open(path) {
+        Ok(f) => f,
+        Err(e) => {
+            problems.push(format!("{prefix}{e}"));
+            return problems;
+        }
+    };
+    let md_path = fmu.dir().join("modelDescription.xml");
+    match std::fs::read_to_string(&md_path) {
+        Ok(xml) => match fmi2::model_description::read::validate(&xml) {
+            Ok(ps) => problems.extend(
+                ps.into_iter()
+                    .map(|p| format!("{prefix}modelDescription.xml: {p}")),
+            ),
+            Err(e) => problems.push(format!("{prefix}{e}")),
+        },
+        Err(e) => problems.push(format!("{prefix}{}: {e}", md_path.display())),
+    }
+    if fmu.model_description().co_simulation.is_none() {
+        problems.push(format!(
+            "{prefix}no CoSimulation element: not a co-simulation FMU"
+        ));
+        return problems;
+    }
+    match fmu.instantiate("validate", false) {
+        Ok(instance) => drop(instance),
+        Err(e) => problems.push(format!("{prefix}{e}")),
+    }
+    problems
+}
+
+/// `orchestrator validate`: every problem found in an FMU or a system (empty: none).
+pub fn validate(path: &Path) -> Vec<String> {
+    if !path.exists() {
+        return vec![format!("{}: no such file or directory", path.display())];
+    }
+    if path.is_dir()
+        || path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("fmu"))
+    {
+        return validate_fmu(path, "");
+    }
+    let desc = match ssp::SystemDescription::read(path) {
+        Ok(d) => d,
+        Err(e) => return vec![e.to_string()],
+    };
+    let mut problems = Vec::new();
+    for c in &desc.components {
+        problems.extend(validate_fmu(&c.path, &format!("component {:?}: ", c.name)));
+    }
+    if !problems.is_empty() {
+        return problems;
+    }
+    drop(desc);
+    match Scenario::load(path) {
+        Ok(s) => match s.build(Algorithm::GaussSeidel, &[], false) {
+            Ok(_) => {}
+            Err(e) => problems.push(e.to_string()),
+        },
+        Err(e) => {
+            // Load stops at the first mismatch; list them all.
+            match e {
+                LoadError::Mismatch { .. } => {
+                    problems.push(e.to_string());
+                    if let Ok(all) = all_mismatches(path) {
+                        problems = all;
+                    }
+                }
+                other => problems.push(other.to_string()),
+            }
+        }
+    }
+    problems
+}
+
+fn all_mismatches(path: &Path) -> Result<Vec<String>> {
+    let desc = ssp::SystemDescription::read(path)?;
+    let mut components = Vec::new();
+    for c in &desc.components {
+        let fmu = Fmu::open(&c.path)?;
+        components.push(crate::system::ScenarioComponent {
+            name: c.name.clone(),
+            info: ModelInfo::from_description(fmu.model_description()),
+            fmu,
+            bindings: c.parameters.clone(),
+        });
+    }
+    let scenario = Scenario {
+        kind: SourceKind::Ssd,
+        path: path.to_owned(),
+        components,
+        connections: desc.connections.clone(),
+        system_experiment: ExperimentSettings::default(),
+        description: Some(desc),
+    };
+    Ok(scenario
+        .problems()
+        .iter()
+        .map(ToString::to_string)
+        .collect())
+}
+
+/// The value `component.variable` will have at initialization: the last override, else the
+/// last binding, else the declared start value.
+pub fn effective_value(
+    scenario: &Scenario,
+    overrides: &[ParamOverride],
+    component: &str,
+    variable: &str,
+) -> Option<Value> {
+    let label = format!("{component}.{variable}");
+    for p in overrides.iter().rev() {
+        if p.name == label
+            && let Ok((_, _, v)) = scenario.resolve_param(p)
+        {
+            return Some(v);
+        }
+    }
+    let c = scenario.component(component)?;
+    if let Some(b) = c.bindings.iter().rev().find(|b| b.name == variable) {
+        return Some(b.value.clone());
+    }
+    c.info.variable(variable)?.start.clone()
+}
+
+fn real(v: Option<Value>, default: f64) -> f64 {
+    match v {
+        Some(Value::Real(x)) => x,
+        _ => default,
+    }
+}
+
+/// One run of `compare`.
+#[derive(Debug, Clone)]
+pub struct CompareRun {
+    /// `learning_on` or `learning_off`.
+    pub label: &'static str,
+    /// Full-resolution results.
+    pub series: TimeSeries,
+    /// Its metrics.
+    pub metrics: Metrics,
+}
+
+/// What `compare` produced.
+#[derive(Debug, Clone)]
+pub struct CompareReport {
+    /// Learning off, then on.
+    pub runs: Vec<CompareRun>,
+    /// Files written.
+    pub files: Vec<PathBuf>,
+    /// The printed table.
+    pub table: String,
+    /// Wall time of the whole command.
+    pub wall_time: Duration,
+}
+
+/// `orchestrator compare`.
+pub fn compare(a: &CompareArgs) -> Result<CompareReport> {
+    let started = Instant::now();
+    let user = parse_params(&a.experiment.params)?;
+    let scenario = Scenario::load(&a.system)?;
+    for name in [&a.plant, &a.controller] {
+        if scenario.component(name).is_none() {
+            return Err(UsageError(format!(
+                "{} has no component {name:?} (components: {}); use --plant/--controller",
+                a.system.display(),
+                scenario
+                    .components
+                    .iter()
+                    .map(|c| c.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ))
+            .into());
+        }
+    }
+    let exp = scenario.experiment(&settings(&a.experiment))?;
+    let every = output_every(a.experiment.output_interval, exp.step)?;
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create {}", a.out.display()))?;
+    let mut runs = Vec::new();
+    let mut files = Vec::new();
+    for (label, on) in [("learning_off", false), ("learning_on", true)] {
+        let mut overrides = vec![ParamOverride {
+            given: format!("{}.learning={on}", a.controller),
+            name: format!("{}.learning", a.controller),
+            value: on.to_string(),
+        }];
+        overrides.extend(user.iter().cloned());
+        let spec = MetricsSpec {
+            plant: a.plant.clone(),
+            controller: a.controller.clone(),
+            u_max: real(
+                effective_value(&scenario, &overrides, &a.controller, "u_max"),
+                50.0,
+            ),
+            kb: [
+                real(
+                    effective_value(&scenario, &overrides, &a.controller, "kb[1]"),
+                    0.5,
+                ),
+                real(
+                    effective_value(&scenario, &overrides, &a.controller, "kb[2]"),
+                    1.6,
+                ),
+            ],
+            last_window: 5.0,
+        };
+        let mut master =
+            scenario.build(a.experiment.algorithm.into(), &overrides, debug_logging())?;
+        let csv_path = a.out.join(format!("{label}.csv"));
+        let mut csv = CsvWriter::create(&csv_path, every)
+            .with_context(|| format!("cannot write {}", csv_path.display()))?;
+        let mut series = TimeSeries::new();
+        let mut progress = Progress::new(label, progress_enabled());
+        let summary = master
+            .run(&exp, &mut [&mut csv, &mut series, &mut progress])
+            .with_context(|| format!("{label}: simulation of {} failed", a.system.display()))?;
+        files.push(csv_path);
+        let mut m = metrics::compute(&series, &spec)?;
+        m.wall_s = Some(summary.wall_time.as_secs_f64());
+        m.wall_s_per_step = Some(summary.wall_time.as_secs_f64() / summary.steps.max(1) as f64);
+        runs.push(CompareRun {
+            label,
+            series,
+            metrics: m,
+        });
+    }
+    let json = serde_json::json!({
+        "system": a.system.display().to_string(),
+        "learning_off": runs[0].metrics,
+        "learning_on": runs[1].metrics,
+    });
+    let metrics_path = a.out.join("metrics.json");
+    std::fs::write(&metrics_path, serde_json::to_string_pretty(&json)? + "\n")
+        .with_context(|| format!("cannot write {}", metrics_path.display()))?;
+    files.push(metrics_path);
+    if !a.no_plots {
+        let centres = network_file(&scenario, &user, &a.controller).and_then(|p| {
+            match plots::read_network(&p) {
+                Ok(n) => Some(n),
+                Err(e) => {
+                    log::warn!("RBF centres not plotted: {e}");
+                    None
+                }
+            }
+        });
+        files.extend(plots::compare_plots(
+            &a.out,
+            &a.plant,
+            &a.controller,
+            &runs[0].series,
+            &runs[1].series,
+            centres.as_ref(),
+        )?);
+    }
+    let table = metrics_table(&runs[0].metrics, &runs[1].metrics);
+    print!("{table}");
+    println!("\nwrote:");
+    for f in &files {
+        println!("  {}", f.display());
+    }
+    let wall_time = started.elapsed();
+    println!("compare took {:.2} s", wall_time.as_secs_f64());
+    Ok(CompareReport {
+        runs,
+        files,
+        table,
+        wall_time,
+    })
+}
+
+/// The controller's network file, resolved against its FMU's `resources/` (None: the random
+/// network of the `seed` parameter, whose centres are not known outside the FMU).
+fn network_file(scenario: &Scenario, user: &[ParamOverride], controller: &str) -> Option<PathBuf> {
+    let Some(Value::String(name)) = effective_value(scenario, user, controller, "network_file")
+    else {
+        return None;
+    };
+    if name.is_empty() {
+        return None;
+    }
+    let p = PathBuf::from(&name);
+    if p.is_absolute() {
+        Some(p)
+    } else {
+        Some(scenario.component(controller)?.fmu.resources_dir().join(p))
+    }
+}
+
+/// The side-by-side table `metric | learning off | learning on`.
+pub fn metrics_table(off: &Metrics, on: &Metrics) -> String {
+    let mut s = String::new();
+    let w = 32;
+    s.push_str(&format!(
+        "{:<w$} {:>16} {:>16}\n",
+        "metric", "learning off", "learning on"
+    ));
+    s.push_str(&format!("{:-<w$} {:->16} {:->16}\n", "", "", ""));
+    for ((k, a), (_, b)) in off.rows().into_iter().zip(on.rows()) {
+        s.push_str(&format!("{k:<w$} {:>16} {:>16}\n", fmt_num(a), fmt_num(b)));
+    }
+    let wall = |m: &Metrics| m.wall_s.map_or("-".into(), |w| format!("{w:.3}"));
+    s.push_str(&format!(
+        "{:<w$} {:>16} {:>16}\n",
+        "wall_s",
+        wall(off),
+        wall(on)
+    ));
+    s
+}
+
+fn fmt_num(x: f64) -> String {
+    if x == 0.0 || (1e-3..1e6).contains(&x.abs()) {
+        format!("{x:.6}")
+    } else {
+        format!("{x:.6e}")
+    }
+}
