@@ -10,6 +10,7 @@ use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+mod bench;
 mod package;
 mod python;
 
@@ -27,8 +28,25 @@ struct Cli {
 enum Cmd {
     /// Build the FMUs in release mode and package them into target/fmu/*.fmu.
     Fmu,
-    /// Package the FMUs and simulate the plant for a few seconds (the main job, for now).
-    Demo,
+    /// The main job: package the FMUs, co-simulate the helicopter with learning on and off
+    /// (`orchestrator compare`), write results/ (CSVs, metrics.json, plots), print the metrics.
+    Demo {
+        /// Output folder.
+        #[arg(long, default_value = "results")]
+        out: PathBuf,
+    },
+    /// Pack target/ssp/helicopter.ssp: systems/helicopter.ssd with both FMUs inside.
+    Ssp,
+    /// The benchmarks of DESIGN §10 (B1 one scenario vs floor/fmpy/original Python, B2 where a
+    /// step's time goes, B3 sweep throughput); table on stdout, JSON in target/bench/.
+    Bench {
+        /// Short horizon and one repetition (what the test suite runs).
+        #[arg(long)]
+        quick: bool,
+        /// Repetitions of each B1 measurement.
+        #[arg(long, default_value_t = 5)]
+        repetitions: usize,
+    },
     /// Run every test: cargo tests, the rust-fmi importer cross-check (needs libclang-dev), then
     /// the cross-tool tests (fmpy, fmutool, libcosim) in a local Python venv (.venv, created on
     /// first use with pinned versions).
@@ -88,7 +106,8 @@ pub fn run(cmd: &mut Command) -> Result<()> {
     Ok(())
 }
 
-fn cargo() -> Command {
+/// `cargo` in the workspace root.
+pub fn cargo() -> Command {
     let mut c = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
     c.current_dir(root());
     c
@@ -114,23 +133,45 @@ pub fn build_fmus() -> Result<Vec<PathBuf>> {
     Ok(paths)
 }
 
+/// Pack `target/ssp/helicopter.ssp` with the orchestrator; returns its path.
+pub fn pack_ssp() -> Result<PathBuf> {
+    let out = root().join("target/ssp/helicopter.ssp");
+    run(cargo().args([
+        "run",
+        "--release",
+        "--quiet",
+        "-p",
+        "orchestrator",
+        "--",
+        "pack-ssp",
+        "systems/helicopter.ssd",
+        "--out",
+        "target/ssp/helicopter.ssp",
+    ]))?;
+    Ok(out)
+}
+
 fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Cmd::Fmu => {
             build_fmus()?;
         }
-        Cmd::Demo => {
+        Cmd::Demo { out } => {
             build_fmus()?;
-            run(cargo().args([
-                "run",
-                "--release",
-                "--quiet",
-                "-p",
-                "fmu-plant",
-                "--example",
-                "open_loop",
-            ]))?;
+            pack_ssp()?;
+            run(cargo()
+                .args(["run", "--release", "--quiet", "-p", "orchestrator", "--"])
+                .args(["compare", "systems/helicopter.ssd", "--out"])
+                .arg(&out))?;
+        }
+        Cmd::Ssp => {
+            build_fmus()?;
+            let path = pack_ssp()?;
+            eprintln!("packed {}", path.display());
+        }
+        Cmd::Bench { quick, repetitions } => {
+            bench::bench(&bench::BenchOptions { quick, repetitions })?;
         }
         Cmd::Test { no_python } => {
             build_fmus()?;

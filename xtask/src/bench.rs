@@ -1,0 +1,341 @@
+//! `cargo xtask bench`: the benchmarks of DESIGN §10, measured side by side in one run, printed
+//! as one table and written to `target/bench/bench.json`.
+//!
+//! - B1, one scenario (the default 25 s run, learning on): the in-process floor (no FMI), the
+//!   orchestrator with both FMUs, an fmpy master loop on the same FMUs, and the original Python
+//!   (the notebook's loop with c4dynamics' model code, `bench/python/original.py`). Wall time
+//!   per run, µs per step, ratio to the floor; median and spread over the repetitions.
+//! - B2, where a step's time goes: the criterion micro-benchmarks of `bench/benches/step.rs`.
+//! - B3, many scenarios: `orchestrator sweep` over N mismatch scenarios on 1 and on all cores.
+//!
+//! Timing is reported, never asserted. `--quick` (used by the test suite) runs a short horizon
+//! with one repetition so the command cannot rot.
+
+use crate::{root, run};
+use anyhow::{Context, Result, bail};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+/// Settings of one bench run.
+pub struct BenchOptions {
+    /// Short horizon, one repetition, short criterion runs.
+    pub quick: bool,
+    /// Repetitions of each B1 measurement.
+    pub repetitions: usize,
+}
+
+struct Sample {
+    name: &'static str,
+    note: &'static str,
+    walls: Vec<f64>,
+    steps: usize,
+}
+
+fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let n = s.len();
+    if n % 2 == 1 {
+        s[n / 2]
+    } else {
+        0.5 * (s[n / 2 - 1] + s[n / 2])
+    }
+}
+
+fn spread(v: &[f64]) -> (f64, f64) {
+    let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    (lo, hi)
+}
+
+/// Run a command, returning its stdout; fails with its stderr.
+fn output(cmd: &mut Command) -> Result<String> {
+    let shown = format!("{cmd:?}");
+    let out = cmd
+        .output()
+        .with_context(|| format!("cannot start {shown}"))?;
+    if !out.status.success() {
+        bail!(
+            "{shown} failed with {}:\n{}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    Ok(String::from_utf8_lossy(&out.stdout).into_owned())
+}
+
+fn timed(cmd: &mut Command) -> Result<(f64, String)> {
+    let start = Instant::now();
+    let out = output(cmd)?;
+    Ok((start.elapsed().as_secs_f64(), out))
+}
+
+/// The floor reports its own loop time (JSON `wall_s`).
+fn floor_wall(bin: &Path, steps: usize) -> Result<f64> {
+    let out = output(Command::new(bin).args(["--steps", &steps.to_string()]))?;
+    let v: serde_json::Value = serde_json::from_str(out.trim())
+        .with_context(|| format!("floor printed {out:?}, expected one JSON line"))?;
+    v["wall_s"].as_f64().context("floor JSON has no wall_s")
+}
+
+fn criterion(quick: bool) -> Result<Vec<(String, f64)>> {
+    let (warm, measure) = if quick { ("0.2", "0.5") } else { ("1", "3") };
+    let out = output(
+        Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
+            .current_dir(root())
+            .args(["bench", "-p", "bench", "--bench", "step", "--"])
+            .args([
+                "--warm-up-time",
+                warm,
+                "--measurement-time",
+                measure,
+                "--noplot",
+            ]),
+    )?;
+    // Lines: "<name>\n    time:   [lo unit mid unit hi unit]" (criterion's plain output).
+    let mut rows = Vec::new();
+    let mut last_name = String::new();
+    for line in out.lines() {
+        let t = line.trim();
+        if let Some(rest) = t.strip_prefix("time:") {
+            let parts: Vec<&str> = rest
+                .trim()
+                .trim_matches(['[', ']'])
+                .split_whitespace()
+                .collect();
+            if parts.len() >= 4 {
+                let value: f64 = parts[2].parse().unwrap_or(f64::NAN);
+                let scale = match parts[3] {
+                    "ps" => 1e-6,
+                    "ns" => 1e-3,
+                    "µs" | "us" => 1.0,
+                    "ms" => 1e3,
+                    "s" => 1e6,
+                    _ => f64::NAN,
+                };
+                rows.push((last_name.clone(), value * scale));
+            }
+        } else if !t.is_empty() && !t.starts_with("Found") && !line.starts_with(' ') {
+            last_name = t.split("  ").next().unwrap_or(t).trim().to_string();
+        }
+    }
+    Ok(rows)
+}
+
+/// Run the benchmarks and print the table.
+pub fn bench(opts: &BenchOptions) -> Result<()> {
+    let quick = opts.quick;
+    let reps = if quick { 1 } else { opts.repetitions.max(1) };
+    let stop_time = if quick { 2.0 } else { 25.0 };
+    let steps = (stop_time / 1e-3_f64).round() as usize;
+    let r = root();
+    let out_dir = r.join("target/bench");
+    std::fs::create_dir_all(&out_dir)?;
+    crate::build_fmus()?;
+    crate::pack_ssp()?;
+    run(crate::cargo().args(["build", "--release", "-p", "bench", "-p", "orchestrator"]))?;
+    let floor_bin = r.join("target/release/floor");
+    let orch_bin = r.join("target/release/orchestrator");
+    let python = crate::python::venv_python()?;
+    let plant = r.join("target/fmu/HelicopterPlant.fmu");
+    let controller = r.join("target/fmu/LearningController.fmu");
+    let system = r.join("systems/helicopter.ssd");
+
+    let mut b1 = vec![
+        Sample {
+            name: "in-process floor (no FMI)",
+            note: "loop only",
+            walls: Vec::new(),
+            steps,
+        },
+        Sample {
+            name: "orchestrator, both FMUs",
+            note: "whole CLI run: unzip, load, CSV",
+            walls: Vec::new(),
+            steps,
+        },
+        Sample {
+            name: "fmpy master loop, same FMUs",
+            note: "whole script run",
+            walls: Vec::new(),
+            steps,
+        },
+    ];
+    let csv = out_dir.join("orchestrator.csv");
+    let fmpy_csv = out_dir.join("fmpy.csv");
+    for _ in 0..reps {
+        b1[0].walls.push(floor_wall(&floor_bin, steps)?);
+        let (w, _) = timed(
+            Command::new(&orch_bin)
+                .arg("-q")
+                .arg("run")
+                .arg(&system)
+                .args([
+                    "--stop-time",
+                    &stop_time.to_string(),
+                    "--step-size",
+                    "0.001",
+                ])
+                .arg("--output")
+                .arg(&csv),
+        )?;
+        b1[1].walls.push(w);
+        let (w, _) = timed(
+            Command::new(&python)
+                .arg(r.join("tests/python/master_loop.py"))
+                .arg("--plant")
+                .arg(&plant)
+                .arg("--controller")
+                .arg(&controller)
+                .args(["--stop-time", &stop_time.to_string(), "--step", "0.001"])
+                .args(["--learning", "on", "--out"])
+                .arg(&fmpy_csv),
+        )?;
+        b1[2].walls.push(w);
+    }
+    // The original Python is slow (~12 s per 25 s run): one repetition, and only if numpy and
+    // scipy are importable in the venv.
+    let original = r.join("bench/python/original.py");
+    let have_scipy = Command::new(&python)
+        .args(["-c", "import numpy, scipy"])
+        .output()
+        .map(|o| o.status.success())
+        .unwrap_or(false);
+    let mut original_note = String::new();
+    if have_scipy {
+        let out = output(
+            Command::new(&python)
+                .arg(&original)
+                .args(["--stop-time", &stop_time.to_string()]),
+        )?;
+        let v: serde_json::Value = serde_json::from_str(out.trim())?;
+        b1.push(Sample {
+            name: "original Python (notebook loop)",
+            note: "loop only",
+            walls: vec![
+                v["wall_s"]
+                    .as_f64()
+                    .context("original.py printed no wall_s")?,
+            ],
+            steps,
+        });
+    } else {
+        original_note = "original Python skipped: numpy/scipy not importable in .venv".into();
+    }
+
+    let floor_median = median(&b1[0].walls);
+    println!(
+        "\nB1: one scenario, {stop_time} s = {steps} steps of 1 ms, learning on, {reps} repetition(s)"
+    );
+    println!(
+        "{:<34} {:>10} {:>18} {:>10} {:>9}  {}",
+        "run", "wall [s]", "spread [s]", "µs/step", "× floor", "what is timed"
+    );
+    let mut json_b1 = Vec::new();
+    for s in &b1 {
+        let m = median(&s.walls);
+        let (lo, hi) = spread(&s.walls);
+        let us = m * 1e6 / s.steps as f64;
+        println!(
+            "{:<34} {:>10.4} {:>8.4}..{:<8.4} {:>10.3} {:>9.2}  {}",
+            s.name,
+            m,
+            lo,
+            hi,
+            us,
+            m / floor_median,
+            s.note
+        );
+        json_b1.push(serde_json::json!({
+            "name": s.name, "what": s.note, "wall_s_median": m, "wall_s_min": lo,
+            "wall_s_max": hi, "us_per_step": us, "ratio_to_floor": m / floor_median,
+            "repetitions": s.walls.len(),
+        }));
+    }
+    if !original_note.is_empty() {
+        println!("({original_note})");
+    }
+
+    println!("\nB2: where a step's time goes (criterion, median)");
+    let b2 = criterion(quick)?;
+    for (name, us) in &b2 {
+        println!("{name:<55} {us:>9.3} µs");
+    }
+
+    println!("\nB3: sweep throughput");
+    let b3 = sweep(&orch_bin, &system, &out_dir, quick)?;
+    for (jobs, n, wall) in &b3 {
+        println!(
+            "{jobs} job(s): {n} scenarios in {wall:.2} s = {:.2} runs/s",
+            *n as f64 / wall
+        );
+    }
+    if b3.len() == 2 {
+        println!(
+            "scaling {} → {} jobs: {:.2}×",
+            b3[0].0,
+            b3[1].0,
+            b3[0].2 / b3[1].2
+        );
+    }
+
+    let json = serde_json::json!({
+        "quick": quick,
+        "stop_time": stop_time,
+        "b1": json_b1,
+        "b2": b2.iter().map(|(n, us)| serde_json::json!({"name": n, "us": us})).collect::<Vec<_>>(),
+        "b3": b3.iter().map(|(j, n, w)| serde_json::json!({"jobs": j, "scenarios": n, "wall_s": w, "runs_per_s": *n as f64 / w})).collect::<Vec<_>>(),
+        "note": original_note,
+    });
+    let path = out_dir.join("bench.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&json)?)?;
+    println!("\nwritten {}", path.display());
+    Ok(())
+}
+
+/// B3: `orchestrator sweep` over generated mismatch scenarios, with 1 job and with all cores.
+fn sweep(
+    orch: &Path,
+    system: &Path,
+    out_dir: &Path,
+    quick: bool,
+) -> Result<Vec<(usize, usize, f64)>> {
+    let n = if quick { 4 } else { 20 };
+    let stop = if quick { "1" } else { "25" };
+    let scenarios = out_dir.join("scenarios.csv");
+    let mut text =
+        String::from("name,controller.mismatch.M,controller.mismatch.Jy,controller.learning\n");
+    for i in 0..n {
+        let f = 1.0 + 0.02 * i as f64;
+        text.push_str(&format!(
+            "s{i},{f},{},{}\n",
+            0.2 + 0.01 * i as f64,
+            i % 2 == 0
+        ));
+    }
+    std::fs::write(&scenarios, text)?;
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    let mut rows = Vec::new();
+    for jobs in [1, cores] {
+        if rows.iter().any(|(j, _, _)| *j == jobs) {
+            continue;
+        }
+        let dir: PathBuf = out_dir.join(format!("sweep-{jobs}"));
+        let (w, _) = timed(
+            Command::new(orch)
+                .arg("-q")
+                .arg("sweep")
+                .arg(system)
+                .arg("--scenarios")
+                .arg(&scenarios)
+                .args(["--jobs", &jobs.to_string(), "--stop-time", stop])
+                .arg("--out")
+                .arg(&dir),
+        )?;
+        rows.push((jobs, n, w));
+    }
+    Ok(rows)
+}
