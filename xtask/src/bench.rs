@@ -229,8 +229,8 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
         "\nB1: one scenario, {stop_time} s = {steps} steps of 1 ms, learning on, {reps} repetition(s)"
     );
     println!(
-        "{:<34} {:>10} {:>18} {:>10} {:>9}  {}",
-        "run", "wall [s]", "spread [s]", "µs/step", "× floor", "what is timed"
+        "{:<34} {:>10} {:>18} {:>10} {:>9}  what is timed",
+        "run", "wall [s]", "spread [s]", "µs/step", "× floor"
     );
     let mut json_b1 = Vec::new();
     for s in &b1 {
