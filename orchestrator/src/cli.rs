@@ -126,7 +126,7 @@ pub struct RunArgs {
     /// Experiment settings and overrides.
     #[command(flatten)]
     pub experiment: ExperimentArgs,
-    /// CSV results file (header time,<component>.<variable>,…; every output of every
+    /// CSV results file (header time,COMPONENT.VARIABLE,…; every output of every
     /// component).
     #[arg(long, short = 'o', value_name = "FILE", default_value = "results.csv")]
     pub output: PathBuf,

@@ -1,4 +1,50 @@
-//! placeholder
+//! An FMI 2.0 co-simulation master: library and the `orchestrator` command line.
+//!
+//! The parts, in the spirit of libcosim (see `STYLE.md`):
+//!
+//! | module | role |
+//! |---|---|
+//! | [`slave`] | the abstract [`Slave`](slave::Slave) the master drives: batched get/set by value reference, initialization, `do_step`, state save/restore; [`ModelInfo`](slave::ModelInfo) describes its variables and direct-feedthrough dependencies |
+//! | [`fmu_slave`] | [`FmuSlave`](fmu_slave::FmuSlave): a `Slave` over an FMU instance of [`fmi2::import`] |
+//! | [`mock`] | in-process slaves given by closures, for tests |
+//! | [`algorithm`] | the fixed-step master of DESIGN §5: [`SystemBuilder`](algorithm::SystemBuilder) → [`Master`](algorithm::Master); Gauss–Seidel ordered by feedthrough (algebraic loops reported) or Jacobi; integer-step time |
+//! | [`observer`] | what watches a run ([`Observer`](observer::Observer)) |
+//! | [`results`] | the CSV writer and the in-memory [`TimeSeries`](results::TimeSeries) |
+//! | [`ssp`] | SSP 1.0 systems: read a `.ssp`/`.ssd`, [`pack_ssp`](ssp::pack_ssp) |
+//! | [`system`] | from a file (`.ssp`, `.ssd`, `.fmu`) to a [`Master`](algorithm::Master): FMUs opened, bindings and `--param` overrides applied, experiment settled |
+//! | [`metrics`] | DESIGN §6 metrics from full-resolution results |
+//! | [`plots`] | PNG plots of a learning on/off comparison |
+//! | [`cli`] | the subcommands `run`, `info`, `validate`, `compare`, `pack-ssp` |
+//!
+//! Data flows one way: a [`Scenario`](system::Scenario) builds a `Master`; the master steps the
+//! slaves and hands rows to observers; metrics and plots are computed from the recorded series,
+//! outside the loop.
+//!
+//! ```no_run
+//! use orchestrator::algorithm::Algorithm;
+//! use orchestrator::results::{CsvWriter, TimeSeries};
+//! use orchestrator::system::{ExperimentSettings, ParamOverride, Scenario};
+//! use orchestrator::metrics::{self, MetricsSpec};
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let scenario = Scenario::load("systems/helicopter.ssd".as_ref())?;
+//! let experiment = scenario.experiment(&ExperimentSettings::default())?; // 25 s, h = 1 ms
+//! let off = ParamOverride::parse("controller.learning=false")?;
+//! let mut master = scenario.build(Algorithm::GaussSeidel, &[off], false)?;
+//! let mut csv = CsvWriter::create("results/learning_off.csv".as_ref(), 10)?; // every 10 ms
+//! let mut series = TimeSeries::new(); // every step, for the metrics
+//! master.run(&experiment, &mut [&mut csv, &mut series])?;
+//! let m = metrics::compute(&series, &MetricsSpec::default())?;
+//! println!("RMS pitch error {:.3}°", m.rms_err_theta_deg);
+//! # Ok(()) }
+//! ```
+//!
+//! Invariants of the stepping loop: t_k = t_start + k·h from the integer k; no name lookup and
+//! no heap allocation per step (value references resolved and buffers allocated by
+//! [`SystemBuilder::build`](algorithm::SystemBuilder::build)); observers are finished (flushed)
+//! on failure too, so results written before an error are kept.
+
+#![warn(missing_docs)]
+
 pub mod algorithm;
 pub mod cli;
 pub mod fmu_slave;

@@ -387,3 +387,114 @@ pub trait Slave {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn values_parse_by_declared_type() {
+        assert_eq!(
+            Value::parse(BaseType::Real, "1.2").unwrap(),
+            Value::Real(1.2)
+        );
+        assert_eq!(
+            Value::parse(BaseType::Real, " -3e-4 ").unwrap(),
+            Value::Real(-3e-4)
+        );
+        assert_eq!(
+            Value::parse(BaseType::Integer, "42").unwrap(),
+            Value::Integer(42)
+        );
+        assert_eq!(
+            Value::parse(BaseType::Boolean, "true").unwrap(),
+            Value::Boolean(true)
+        );
+        assert_eq!(
+            Value::parse(BaseType::Boolean, "false").unwrap(),
+            Value::Boolean(false)
+        );
+        assert_eq!(
+            Value::parse(BaseType::String, "seed42_network.json").unwrap(),
+            Value::String("seed42_network.json".into())
+        );
+        assert_eq!(
+            Value::parse(BaseType::String, "").unwrap(),
+            Value::String(String::new())
+        );
+        let e = Value::parse(BaseType::Real, "fast").unwrap_err();
+        assert!(e.contains("\"fast\"") && e.contains("Real"), "{e}");
+        assert!(
+            Value::parse(BaseType::Integer, "3.5")
+                .unwrap_err()
+                .contains("Integer")
+        );
+        assert!(Value::parse(BaseType::Integer, "99999999999").is_err());
+        assert!(
+            Value::parse(BaseType::Boolean, "1")
+                .unwrap_err()
+                .contains("true or false")
+        );
+        assert!(Value::parse(BaseType::Boolean, "yes").is_err());
+    }
+
+    const XML: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="m" guid="{x}">
+  <CoSimulation modelIdentifier="m"/>
+  <DefaultExperiment startTime="0" stopTime="2" stepSize="0.01"/>
+  <ModelVariables>
+    <ScalarVariable name="u1" valueReference="0" causality="input"><Real start="0"/></ScalarVariable>
+    <ScalarVariable name="u2" valueReference="1" causality="input"><Real start="0"/></ScalarVariable>
+    <ScalarVariable name="y_all" valueReference="2" causality="output"><Real/></ScalarVariable>
+    <ScalarVariable name="y_none" valueReference="3" causality="output"><Real/></ScalarVariable>
+    <ScalarVariable name="y_u2" valueReference="0" causality="output"><Integer/></ScalarVariable>
+    <ScalarVariable name="y_unlisted" valueReference="4" causality="output"><Real/></ScalarVariable>
+    <ScalarVariable name="k" valueReference="0" causality="parameter" variability="fixed"><Boolean start="true"/></ScalarVariable>
+    <ScalarVariable name="s" valueReference="0" causality="parameter" variability="tunable"><String start="a"/></ScalarVariable>
+    <ScalarVariable name="x0" valueReference="5" causality="output" initial="exact"><Real start="1.5"/></ScalarVariable>
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs>
+      <Unknown index="3"/>
+      <Unknown index="4" dependencies=""/>
+      <Unknown index="5" dependencies="2"/>
+      <Unknown index="9" dependencies=""/>
+    </Outputs>
+  </ModelStructure>
+</fmiModelDescription>"#;
+
+    #[test]
+    fn model_info_keeps_dependencies_absent_versus_empty() {
+        let md = fmi2::model_description::parse(XML).unwrap();
+        let info = ModelInfo::from_description(&md);
+        let idx = |n: &str| info.index_of(n).unwrap();
+        // absent → may depend on every input
+        assert_eq!(info.variables[idx("y_all")].dependencies, None);
+        assert_eq!(
+            info.feedthrough_inputs(idx("y_all")),
+            [idx("u1"), idx("u2")]
+        );
+        // empty → none
+        assert_eq!(info.variables[idx("y_none")].dependencies, Some(vec![]));
+        assert!(info.feedthrough_inputs(idx("y_none")).is_empty());
+        // explicit (1-based index 2 = u2)
+        assert_eq!(info.feedthrough_inputs(idx("y_u2")), [idx("u2")]);
+        // not listed in Outputs → treated as depending on everything
+        assert_eq!(info.feedthrough_inputs(idx("y_unlisted")).len(), 2);
+        // types, start values and settability
+        assert_eq!(info.variables[idx("y_u2")].base_type, BaseType::Integer);
+        assert_eq!(info.variables[idx("k")].start, Some(Value::Boolean(true)));
+        assert_eq!(
+            info.variables[idx("s")].start,
+            Some(Value::String("a".into()))
+        );
+        assert!(info.variables[idx("u1")].settable_before_init());
+        assert!(info.variables[idx("k")].settable_before_init());
+        assert!(info.variables[idx("x0")].settable_before_init());
+        assert!(!info.variables[idx("y_all")].settable_before_init());
+        assert_eq!(
+            info.default_experiment.as_ref().and_then(|d| d.step_size),
+            Some(0.01)
+        );
+    }
+}
