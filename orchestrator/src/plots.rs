@@ -58,6 +58,8 @@ const OFF: RGBColor = RGBColor(214, 39, 40);
 const ON: RGBColor = RGBColor(31, 119, 180);
 const REF: RGBColor = RGBColor(60, 60, 60);
 const MAX_POINTS: usize = 4000;
+// Data lines are 1 px wide: plotters' wide lines draw miter joins that shoot far out of the
+// chart at sharp spikes (e.g. the residual norm with learning off).
 
 /// One line of a panel.
 struct Line {
@@ -176,7 +178,7 @@ fn panel(
                     }
                 }
                 let color = l.color;
-                let style = color.stroke_width(if l.dashed { 1 } else { 2 });
+                let style = color.stroke_width(1);
                 let mut labelled = false;
                 for pts in segments.into_iter().filter(|s| !s.is_empty()) {
                     let anno = if l.dashed {
@@ -458,7 +460,7 @@ pub fn compare_plots(
                 .map_err(err(&path))?;
             for l in lines {
                 let color = l.color;
-                let style = color.stroke_width(if l.dashed { 1 } else { 2 });
+                let style = color.stroke_width(1);
                 let anno = if l.dashed {
                     chart
                         .draw_series(DashedLineSeries::new(l.points, 6, 4, style))
