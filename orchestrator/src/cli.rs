@@ -712,32 +712,25 @@ pub fn compare(a: &CompareArgs) -> Result<CompareReport> {
     let every = output_every(a.experiment.output_interval, exp.step)?;
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create {}", a.out.display()))?;
-    let mut runs = Vec::new();
-    let mut files = Vec::new();
-    for (label, on) in [("learning_off", false), ("learning_on", true)] {
+    // The two runs are independent: run them on two threads (each builds its own instances).
+    let one_run = |label: &'static str, on: bool| -> Result<(CompareRun, PathBuf)> {
         let mut overrides = vec![ParamOverride {
             given: format!("{}.learning={on}", a.controller),
             name: format!("{}.learning", a.controller),
             value: on.to_string(),
         }];
         overrides.extend(user.iter().cloned());
+        let param = |name: &str, default: f64| {
+            real(
+                effective_value(&scenario, &overrides, &a.controller, name),
+                default,
+            )
+        };
         let spec = MetricsSpec {
             plant: a.plant.clone(),
             controller: a.controller.clone(),
-            u_max: real(
-                effective_value(&scenario, &overrides, &a.controller, "u_max"),
-                50.0,
-            ),
-            kb: [
-                real(
-                    effective_value(&scenario, &overrides, &a.controller, "kb[1]"),
-                    0.5,
-                ),
-                real(
-                    effective_value(&scenario, &overrides, &a.controller, "kb[2]"),
-                    1.6,
-                ),
-            ],
+            u_max: param("u_max", 50.0),
+            kb: [param("kb[1]", 0.5), param("kb[2]", 1.6)],
             last_window: 5.0,
         };
         let mut master =
@@ -746,20 +739,33 @@ pub fn compare(a: &CompareArgs) -> Result<CompareReport> {
         let mut csv = CsvWriter::create(&csv_path, every)
             .with_context(|| format!("cannot write {}", csv_path.display()))?;
         let mut series = TimeSeries::new();
-        let mut progress = Progress::new(label, progress_enabled());
+        let mut progress = Progress::new(label, progress_enabled() && on);
         let summary = master
             .run(&exp, &mut [&mut csv, &mut series, &mut progress])
             .with_context(|| format!("{label}: simulation of {} failed", a.system.display()))?;
-        files.push(csv_path);
         let mut m = metrics::compute(&series, &spec)?;
         m.wall_s = Some(summary.wall_time.as_secs_f64());
         m.wall_s_per_step = Some(summary.wall_time.as_secs_f64() / summary.steps.max(1) as f64);
-        runs.push(CompareRun {
-            label,
-            series,
-            metrics: m,
-        });
-    }
+        Ok((
+            CompareRun {
+                label,
+                series,
+                metrics: m,
+            },
+            csv_path,
+        ))
+    };
+    let (off, on) = std::thread::scope(|scope| {
+        let off = scope.spawn(|| one_run("learning_off", false));
+        let on = one_run("learning_on", true);
+        let off = off
+            .join()
+            .unwrap_or_else(|_| Err(anyhow::anyhow!("the learning-off run panicked")));
+        (off, on)
+    });
+    let (off, on) = (off?, on?);
+    let mut files = vec![off.1, on.1];
+    let runs = vec![off.0, on.0];
     let json = serde_json::json!({
         "system": a.system.display().to_string(),
         "learning_off": runs[0].metrics,
