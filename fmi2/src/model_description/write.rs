@@ -67,8 +67,14 @@ impl Out {
         for (k, v) in attrs {
             e.push_attribute((*k, v.as_str()));
         }
-        let ev = if empty { Event::Empty(e) } else { Event::Start(e) };
-        self.w.write_event(ev).expect("writing to a Vec cannot fail");
+        let ev = if empty {
+            Event::Empty(e)
+        } else {
+            Event::Start(e)
+        };
+        self.w
+            .write_event(ev)
+            .expect("writing to a Vec cannot fail");
     }
     fn end(&mut self, name: &str) {
         self.w
@@ -102,8 +108,16 @@ pub fn to_xml(md: &ModelDescription) -> String {
     push_opt(&mut root, "copyright", &md.copyright);
     push_opt(&mut root, "license", &md.license);
     push_opt(&mut root, "generationTool", &md.generation_tool);
-    push_opt(&mut root, "generationDateAndTime", &md.generation_date_and_time);
-    push_opt(&mut root, "variableNamingConvention", &md.variable_naming_convention);
+    push_opt(
+        &mut root,
+        "generationDateAndTime",
+        &md.generation_date_and_time,
+    );
+    push_opt(
+        &mut root,
+        "variableNamingConvention",
+        &md.variable_naming_convention,
+    );
     if let Some(n) = md.number_of_event_indicators {
         root.push(("numberOfEventIndicators", n.to_string()));
     }
@@ -169,7 +183,11 @@ pub fn to_xml(md: &ModelDescription) -> String {
     o.start("ModelStructure", &[], false);
     write_unknowns(&mut o, "Outputs", &md.model_structure.outputs);
     write_unknowns(&mut o, "Derivatives", &md.model_structure.derivatives);
-    write_unknowns(&mut o, "InitialUnknowns", &md.model_structure.initial_unknowns);
+    write_unknowns(
+        &mut o,
+        "InitialUnknowns",
+        &md.model_structure.initial_unknowns,
+    );
     o.end("ModelStructure");
 
     o.end("fmiModelDescription");
@@ -181,14 +199,26 @@ pub fn to_xml(md: &ModelDescription) -> String {
 fn write_co_simulation(o: &mut Out, cs: &CoSimulation) {
     let a = vec![
         ("modelIdentifier", cs.model_identifier.clone()),
-        ("needsExecutionTool", bool_str(cs.needs_execution_tool).into()),
+        (
+            "needsExecutionTool",
+            bool_str(cs.needs_execution_tool).into(),
+        ),
         (
             "canHandleVariableCommunicationStepSize",
             bool_str(cs.can_handle_variable_communication_step_size).into(),
         ),
-        ("canInterpolateInputs", bool_str(cs.can_interpolate_inputs).into()),
-        ("maxOutputDerivativeOrder", cs.max_output_derivative_order.to_string()),
-        ("canRunAsynchronuously", bool_str(cs.can_run_asynchronuously).into()),
+        (
+            "canInterpolateInputs",
+            bool_str(cs.can_interpolate_inputs).into(),
+        ),
+        (
+            "maxOutputDerivativeOrder",
+            cs.max_output_derivative_order.to_string(),
+        ),
+        (
+            "canRunAsynchronuously",
+            bool_str(cs.can_run_asynchronuously).into(),
+        ),
         (
             "canBeInstantiatedOnlyOncePerProcess",
             bool_str(cs.can_be_instantiated_only_once_per_process).into(),
@@ -197,8 +227,14 @@ fn write_co_simulation(o: &mut Out, cs: &CoSimulation) {
             "canNotUseMemoryManagementFunctions",
             bool_str(cs.can_not_use_memory_management_functions).into(),
         ),
-        ("canGetAndSetFMUstate", bool_str(cs.can_get_and_set_fmu_state).into()),
-        ("canSerializeFMUstate", bool_str(cs.can_serialize_fmu_state).into()),
+        (
+            "canGetAndSetFMUstate",
+            bool_str(cs.can_get_and_set_fmu_state).into(),
+        ),
+        (
+            "canSerializeFMUstate",
+            bool_str(cs.can_serialize_fmu_state).into(),
+        ),
         (
             "providesDirectionalDerivative",
             bool_str(cs.provides_directional_derivative).into(),
@@ -308,7 +344,16 @@ mod tests {
 
     #[test]
     fn reals_round_trip_through_their_text() {
-        for v in [0.0215, 1e-9, 1e-6, 9.81, -0.0027, 1e20, 0.1 + 0.2, f64::MIN_POSITIVE] {
+        for v in [
+            0.0215,
+            1e-9,
+            1e-6,
+            9.81,
+            -0.0027,
+            1e20,
+            0.1 + 0.2,
+            f64::MIN_POSITIVE,
+        ] {
             let s = format_real(v);
             assert_eq!(s.parse::<f64>().unwrap(), v, "{s}");
         }
