@@ -35,7 +35,8 @@ struct Settings {
     rtol: f64,
     atol: f64,
     max_step: f64,
-    max_internal_steps: u64,
+    /// As set (an FMI Integer); validated at initialization.
+    max_internal_steps: i32,
 }
 
 impl Settings {
@@ -44,7 +45,7 @@ impl Settings {
             rtol: self.rtol,
             atol: self.atol,
             max_step: self.max_step,
-            max_internal_steps: self.max_internal_steps,
+            max_internal_steps: self.max_internal_steps.max(0) as u64,
         }
     }
 }
@@ -56,7 +57,7 @@ impl Default for Settings {
             rtol: d.rtol,
             atol: d.atol,
             max_step: d.max_step,
-            max_internal_steps: d.max_internal_steps,
+            max_internal_steps: d.max_internal_steps.min(i32::MAX as u64) as i32,
         }
     }
 }
@@ -181,8 +182,8 @@ impl Model for Plant {
             .describe("Absolute tolerance of the integrator"),
             Variable::integer_parameter(
                 "max_internal_steps",
-                |m: &Plant| m.settings.max_internal_steps.min(i32::MAX as u64) as i32,
-                |m, v| m.settings.max_internal_steps = v.max(0) as u64,
+                |m: &Plant| m.settings.max_internal_steps,
+                |m, v| m.settings.max_internal_steps = v,
             )
             .describe(
                 "Most internal steps one fmi2DoStep may take; a longer step is discarded \
@@ -203,6 +204,12 @@ impl Model for Plant {
 
     fn exit_initialization_mode(&mut self, ctx: &Context) -> Result<(), ModelError> {
         self.params.validate().map_err(ModelError::error)?;
+        if self.settings.max_internal_steps < 1 {
+            return Err(ModelError::error(format!(
+                "max_internal_steps = {} must be >= 1",
+                self.settings.max_internal_steps
+            )));
+        }
         self.settings
             .integrator()
             .validate()

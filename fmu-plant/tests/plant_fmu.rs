@@ -149,6 +149,19 @@ fn bad_parameters_fail_initialization_naming_the_variable() {
         let text = err.to_string();
         assert!(text.contains(needle), "{name}: {text}");
     }
+    let mut p = Plant {
+        inst: fmu.instantiate("negative", false).unwrap(),
+        fmu: fmu.clone(),
+    };
+    let vr = p.vr("max_internal_steps");
+    p.inst.set_integer(&[vr], &[-5]).unwrap();
+    p.inst.enter_initialization_mode().unwrap();
+    let err = p.inst.exit_initialization_mode().unwrap_err();
+    assert!(
+        err.to_string()
+            .contains("max_internal_steps = -5 must be >= 1"),
+        "{err}"
+    );
 }
 
 #[test]
