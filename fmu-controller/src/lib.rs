@@ -15,6 +15,7 @@ pub mod blf;
 pub mod config;
 pub mod controller;
 pub mod critic;
+pub mod exp;
 pub mod fmu;
 pub mod mismatch;
 pub mod network;

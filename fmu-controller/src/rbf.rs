@@ -1,6 +1,14 @@
 //! Gaussian radial basis functions.
+//!
+//! [`rbf_basis`] evaluates a layer with the AVX2 kernel when the CPU has AVX2 and FMA
+//! (4 nodes per instruction, [`exp`](crate::exp) vectorised) and with the scalar loop otherwise;
+//! both perform the same operations in the same order and give the same bits.
+//! [`rbf_basis_libm`] is the plain loop on the platform's `f64::exp`, kept as the reference
+//! (identical results on x86-64 glibc with FMA, see [`crate::exp`]).
 
 use nalgebra::{DMatrix, DVector};
+
+use crate::exp::exp;
 
 /// Evaluates the Gaussian RBF layer at `z` into `h` (no allocation):
 ///
@@ -9,25 +17,106 @@ use nalgebra::{DMatrix, DVector};
 /// ```
 ///
 /// The operation order is numpy's `exp(-sum((z - centers)**2, axis=1) / width**2)`: per row the
-/// squared differences are summed left to right, negated, divided by `width·width`, then `exp`.
+/// squared differences are summed left to right, negated, divided by `width·width`, then `exp`
+/// ([`crate::exp::exp`], glibc's bits).
 ///
 /// `z` has one entry per column of `centers`; `h` has one entry per row.
 pub fn rbf_basis(z: &[f64], centers: &DMatrix<f64>, width: f64, h: &mut DVector<f64>) {
-    debug_assert_eq!(z.len(), centers.ncols());
-    debug_assert_eq!(h.len(), centers.nrows());
+    #[cfg(target_arch = "x86_64")]
+    if crate::exp::has_avx2_fma() {
+        // SAFETY: the CPU has AVX2 and FMA.
+        unsafe { rbf_basis_avx2(z, centers, width, h) };
+        return;
+    }
+    rbf_basis_scalar(z, centers, width, h);
+}
+
+/// [`rbf_basis`] without the AVX2 kernel (the fallback, and the form inlined into callers
+/// compiled for a baseline CPU).
+#[inline]
+pub fn rbf_basis_scalar(z: &[f64], centers: &DMatrix<f64>, width: f64, h: &mut DVector<f64>) {
+    layer(z, centers, width, h, exp);
+}
+
+/// [`rbf_basis`] with the platform's `f64::exp` (libm): the reference form.
+pub fn rbf_basis_libm(z: &[f64], centers: &DMatrix<f64>, width: f64, h: &mut DVector<f64>) {
+    layer(z, centers, width, h, f64::exp);
+}
+
+#[inline(always)]
+fn layer(
+    z: &[f64],
+    centers: &DMatrix<f64>,
+    width: f64,
+    h: &mut DVector<f64>,
+    exp: impl Fn(f64) -> f64,
+) {
+    assert_eq!(z.len(), centers.ncols(), "z must have one entry per column");
+    assert_eq!(h.len(), centers.nrows(), "h must have one entry per row");
     let b2 = width * width;
     let nrows = centers.nrows();
     let c = centers.as_slice(); // column-major: c[j * nrows + i] = centers[(i, j)]
-    for (i, hi) in h.iter_mut().enumerate() {
+    for (i, hi) in h.as_mut_slice().iter_mut().enumerate() {
         let mut sq = 0.0;
         for (j, &zj) in z.iter().enumerate() {
             let d = zj - c[j * nrows + i];
             sq += d * d;
         }
-        *hi = (-sq / b2).exp();
+        *hi = exp(-sq / b2);
     }
 }
 
+/// The AVX2 form of [`rbf_basis`]: four nodes at a time (the centres are column-major, so the
+/// four values of one coordinate are contiguous), the same operations per node; the last
+/// `rows mod 4` nodes by the scalar loop.
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+#[allow(unused_unsafe)] // the intrinsics are safe here from Rust 1.87, unsafe before
+pub(crate) unsafe fn rbf_basis_avx2(
+    z: &[f64],
+    centers: &DMatrix<f64>,
+    width: f64,
+    h: &mut DVector<f64>,
+) {
+    use std::arch::x86_64::*;
+    assert_eq!(z.len(), centers.ncols(), "z must have one entry per column");
+    assert_eq!(h.len(), centers.nrows(), "h must have one entry per row");
+    let b2 = width * width;
+    let nrows = centers.nrows();
+    let c = centers.as_slice();
+    let h = h.as_mut_slice();
+    let mut i = 0;
+    // SAFETY: AVX2 and FMA are available (caller). Every load reads c[j·nrows + i ..][..4]
+    // with j < ncols and i + 4 ≤ nrows, inside the ncols·nrows centres; every store writes
+    // h[i..i + 4] with i + 4 ≤ nrows = h.len().
+    unsafe {
+        let b2v = _mm256_set1_pd(b2);
+        let sign = _mm256_set1_pd(-0.0);
+        while i + 4 <= nrows {
+            let mut sq = _mm256_setzero_pd();
+            for (j, &zj) in z.iter().enumerate() {
+                let cj = _mm256_loadu_pd(c.as_ptr().add(j * nrows + i));
+                let d = _mm256_sub_pd(_mm256_set1_pd(zj), cj);
+                sq = _mm256_add_pd(sq, _mm256_mul_pd(d, d));
+            }
+            let arg = _mm256_div_pd(_mm256_xor_pd(sq, sign), b2v);
+            _mm256_storeu_pd(h.as_mut_ptr().add(i), crate::exp::avx2::exp4(arg));
+            i += 4;
+        }
+    }
+    for (k, hk) in h.iter_mut().enumerate().skip(i) {
+        let mut sq = 0.0;
+        for (j, &zj) in z.iter().enumerate() {
+            let d = zj - c[j * nrows + k];
+            sq += d * d;
+        }
+        *hk = exp(-sq / b2);
+    }
+}
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -51,5 +140,40 @@ mod tests {
         rbf_basis(&[0.1, -0.2, 0.3, -0.4], &centers, 0.8, &mut h);
         let sq = ((0.1f64 * 0.1 + 0.2 * 0.2) + 0.3 * 0.3) + 0.4 * 0.4;
         assert_eq!(h[0], (-sq / (0.8 * 0.8)).exp());
+    }
+
+    /// The three forms agree bit for bit (libm only where `f64::exp` is glibc's FMA variant),
+    /// for node counts that are and are not multiples of 4, near and far from the centres.
+    #[test]
+    fn kernels_agree() {
+        let mut s = 0x1234_5678_9abc_def1_u64;
+        let mut u = move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let glibc_fma =
+            cfg!(all(target_os = "linux", target_env = "gnu")) && crate::exp::has_avx2_fma();
+        for (rows, width) in [(32, 0.8), (64, 20.0), (7, 0.05), (1, 1.0), (13, 3.0)] {
+            let centers = DMatrix::from_fn(rows, 4, |_, _| 2.0 * u());
+            for scale in [0.0, 0.1, 1.0, 30.0, 1e3] {
+                let z: Vec<f64> = (0..4).map(|_| scale * u()).collect();
+                let (mut a, mut b, mut c) = (
+                    DVector::zeros(rows),
+                    DVector::zeros(rows),
+                    DVector::zeros(rows),
+                );
+                rbf_basis(&z, &centers, width, &mut a);
+                rbf_basis_scalar(&z, &centers, width, &mut b);
+                rbf_basis_libm(&z, &centers, width, &mut c);
+                for i in 0..rows {
+                    assert_eq!(a[i].to_bits(), b[i].to_bits(), "rows {rows}, node {i}");
+                    if glibc_fma {
+                        assert_eq!(a[i].to_bits(), c[i].to_bits(), "rows {rows}, node {i}");
+                    }
+                }
+            }
+        }
     }
 }
