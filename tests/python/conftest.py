@@ -109,3 +109,51 @@ def open_loop_binary() -> Path:
                         pytrace=False)
         _built_open_loop = exe
     return _built_open_loop
+
+
+SSP_FILE = REPO_ROOT / "target" / "ssp" / "helicopter.ssp"
+HELICOPTER_SSD = REPO_ROOT / "systems" / "helicopter.ssd"
+ORCHESTRATOR = REPO_ROOT / "target" / "release" / "orchestrator"
+
+
+@pytest.fixture(scope="session")
+def ssp_file(plant_fmu, controller_fmu) -> Path:
+    """target/ssp/helicopter.ssp, the self-contained SSP that `cargo xtask ssp` packs. Fails if it
+    is missing, or if the FMUs inside it are not the ones in target/fmu/ (packed before the last
+    `cargo xtask fmu`): the tests compare runs of the .ssp with runs of target/fmu/*.fmu."""
+    import zipfile
+
+    if not SSP_FILE.is_file():
+        pytest.fail(f"{SSP_FILE} does not exist: pack it with `cargo xtask ssp` (run from "
+                    f"{REPO_ROOT}; it also builds the FMUs) before running the cross-tool tests",
+                    pytrace=False)
+    with zipfile.ZipFile(SSP_FILE) as z:
+        for fmu in (plant_fmu, controller_fmu):
+            inside = f"resources/{fmu.name}"
+            try:
+                packed = z.read(inside)
+            except KeyError:
+                pytest.fail(f"{SSP_FILE} has no {inside}: re-pack it with `cargo xtask ssp`",
+                            pytrace=False)
+            if packed != fmu.read_bytes():
+                pytest.fail(f"{SSP_FILE} holds an older {fmu.name} than {fmu}: re-pack it with "
+                            f"`cargo xtask ssp`", pytrace=False)
+    return SSP_FILE
+
+
+@pytest.fixture(scope="session")
+def helicopter_ssd(plant_fmu, controller_fmu) -> Path:
+    """systems/helicopter.ssd (its component sources are ../target/fmu/*.fmu)."""
+    if not HELICOPTER_SSD.is_file():
+        pytest.fail(f"{HELICOPTER_SSD} is missing from the repository", pytrace=False)
+    return HELICOPTER_SSD
+
+
+@pytest.fixture(scope="session")
+def orchestrator_bin() -> Path:
+    """target/release/orchestrator, our master's CLI (the test fails if it is missing)."""
+    if not ORCHESTRATOR.is_file():
+        pytest.fail(f"{ORCHESTRATOR} does not exist: build it with `cargo build --release -p "
+                    f"orchestrator` (run from {REPO_ROOT}) before running the cross-tool tests",
+                    pytrace=False)
+    return ORCHESTRATOR
