@@ -175,6 +175,7 @@ fn main() -> Result<()> {
         }
         Cmd::Test { no_python } => {
             build_fmus()?;
+            pack_ssp()?;
             run(cargo().args(["test", "--workspace", "--release"]))?;
             // The rust-fmi importer (the Rust ecosystem's FMI master) loads and steps our FMUs.
             // A separate crate: its bindgen build needs libclang, which the workspace must not.
