@@ -13,6 +13,7 @@ use nalgebra::DVector;
 /// ```
 ///
 /// Evaluated as numpy evaluates `-K1 @ z1 + xd_d` with a diagonal `K1`: `(−k1_i)·z1_i + ẋd_i`.
+#[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn backstepping(
     x1: &[f64],

@@ -22,7 +22,7 @@ pub struct SingularAllocation {
 /// a_0·b_0))`: the order of OpenBLAS's kernels on the tiny products of the control law (`Gc·u`,
 /// `Gc·Gcᵀ`, `Gcᵀ·v`, `‖e‖²`), bit-identical to numpy on the reference machine for 2×2.
 /// `terms(k)` gives `(a_k, b_k)`; 0 for `len = 0`.
-#[inline]
+#[inline(always)]
 pub fn fma_chain(len: usize, terms: impl Fn(usize) -> (f64, f64)) -> f64 {
     if len == 0 {
         return 0.0;
@@ -39,7 +39,7 @@ pub fn fma_chain(len: usize, terms: impl Fn(usize) -> (f64, f64)) -> f64 {
 /// `Σ_k a_k·b_k` as the fused chain from the *last* term: `fma(a_0, b_0, … fma(a_{len−2},
 /// b_{len−2}, a_{len−1}·b_{len−1}))`: the order of OpenBLAS's `dgemv_t` kernel on a row-major
 /// matrix times a vector (numpy's `G @ u`), bit-identical for 2×2 on the reference machine.
-#[inline]
+#[inline(always)]
 pub fn fma_chain_rev(len: usize, terms: impl Fn(usize) -> (f64, f64)) -> f64 {
     if len == 0 {
         return 0.0;
@@ -65,6 +65,7 @@ pub const BLF_CLIP: f64 = 0.999;
 ///
 /// The clipping applies to this term only (the caller's `z1` is unchanged), so the term stays
 /// finite at and beyond the barrier: at most `0.999/(0.001999·kb_i)`.
+#[inline(always)]
 pub fn blf_term(z1: &DVector<f64>, kb: &DVector<f64>, blf: &mut DVector<f64>) {
     for i in 0..z1.len() {
         let k = kb[i];
@@ -81,6 +82,7 @@ pub fn blf_term(z1: &DVector<f64>, kb: &DVector<f64>, blf: &mut DVector<f64>) {
 /// bit-identical to numpy 2.4 / scipy-openblas 0.3.31 on the reference machine.
 /// `a` is overwritten by its factors, `b` by the solution, `piv` (length `n`) by the row
 /// interchanges. No allocation.
+#[inline(always)]
 pub fn lu_solve_in_place(
     a: &mut DMatrix<f64>,
     piv: &mut [usize],
@@ -203,6 +205,7 @@ impl BlfControl {
     /// with `K2 = diag(k2)`, `blf` = [`blf_term`]`(z1, kb)`, `Fc`, `Gc` the controller's model at
     /// the current state and `f̂` the compensation. `P` is solved by [`lu_solve_in_place`]; a
     /// singular `Gc` is fine (`P = ω·I` then), a failed solve is an error, never a NaN.
+    #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     pub fn control(
         &mut self,

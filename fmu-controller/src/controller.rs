@@ -17,7 +17,7 @@ use crate::blf::{BlfControl, SingularAllocation, fma_chain, fma_chain_rev};
 use crate::config::{ConfigError, ControllerConfig};
 use crate::critic::{critic_update, residual_cost};
 use crate::network::Network;
-use crate::rbf::rbf_basis;
+use crate::rbf::rbf_basis_scalar;
 
 /// A sample the controller cannot process; the committed state is left untouched.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -445,14 +445,97 @@ impl<M: ControlAffine> LearningController<M> {
         dxd: &[f64],
         ddxd: &[f64],
     ) -> Result<&Outputs, ControllerError> {
+        self.compute_on(crate::exp::has_avx2_fma(), t, h, x, xd, dxd, ddxd)
+    }
+
+    /// [`compute_with_interval`](Self::compute_with_interval) on the AVX2 path if `avx2` (and
+    /// the CPU has AVX2 and FMA), else on the baseline path.
+    #[allow(clippy::too_many_arguments)]
+    fn compute_on(
+        &mut self,
+        avx2: bool,
+        t: f64,
+        h: f64,
+        x: &[f64],
+        xd: &[f64],
+        dxd: &[f64],
+        ddxd: &[f64],
+    ) -> Result<&Outputs, ControllerError> {
         self.tentative_valid = false;
         self.check_inputs(t, x, xd, dxd, ddxd)?;
+        #[cfg(target_arch = "x86_64")]
+        let done = if avx2 && crate::exp::has_avx2_fma() {
+            // SAFETY: the CPU has AVX2 and FMA.
+            unsafe { self.sample_avx2(t, h, x, xd, dxd, ddxd) }
+        } else {
+            // SAFETY: AVX2 = false uses no CPU feature beyond the baseline.
+            unsafe { self.sample::<false>(t, h, x, xd, dxd, ddxd) }
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let done = {
+            let _ = avx2;
+            // SAFETY: AVX2 = false uses no CPU feature beyond the baseline.
+            unsafe { self.sample::<false>(t, h, x, xd, dxd, ddxd) }
+        };
+        done?;
+        self.tentative_valid = true;
+        Ok(&self.tentative.outputs)
+    }
+
+    /// [`sample`](Self::sample) compiled for AVX2 + FMA: the RBF layers through the AVX2
+    /// kernel, every `mul_add` a hardware FMA instead of a call into the software `fma`, the
+    /// element loops vectorised. Same operations in the same order, so the same bits.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn sample_avx2(
+        &mut self,
+        t: f64,
+        h: f64,
+        x: &[f64],
+        xd: &[f64],
+        dxd: &[f64],
+        ddxd: &[f64],
+    ) -> Result<(), ControllerError> {
+        // SAFETY: the caller guarantees AVX2 and FMA.
+        unsafe { self.sample::<true>(t, h, x, xd, dxd, ddxd) }
+    }
+
+    /// Steps 1–3 of [`compute`](Self::compute) into the tentative state, inputs already
+    /// checked; `AVX2` selects the AVX2 RBF kernel.
+    ///
+    /// # Safety
+    /// With `AVX2 = true` the CPU must support AVX2 and FMA.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn sample<const AVX2: bool>(
+        &mut self,
+        t: f64,
+        h: f64,
+        x: &[f64],
+        xd: &[f64],
+        dxd: &[f64],
+        ddxd: &[f64],
+    ) -> Result<(), ControllerError> {
         let n = self.n;
+        let m = self.m;
         let cfg = &self.config;
         let c = &self.committed;
         let s = &mut self.tentative;
         let sc = &mut self.scratch;
         sc.x.copy_from_slice(x);
+        let rbf = |z: &[f64], centers: &DMatrix<f64>, width: f64, out: &mut DVector<f64>| {
+            #[cfg(target_arch = "x86_64")]
+            if AVX2 {
+                // SAFETY: AVX2 = true only if the CPU has AVX2 and FMA (the caller's contract).
+                unsafe { crate::rbf::rbf_basis_avx2(z, centers, width, out) };
+                return;
+            }
+            rbf_basis_scalar(z, centers, width, out);
+        };
 
         // 1. Learn from the last interval.
         if c.samples == 0 {
@@ -467,15 +550,18 @@ impl<M: ControlAffine> LearningController<M> {
             if !(h > 0.0 && h.is_finite()) {
                 return Err(ControllerError::NonPositiveStep { t, t_prev: c.t, h });
             }
-            let u_prev = &c.outputs.u;
-            for i in 0..n {
-                let gu = fma_chain_rev(self.m, |j| (c.gc[(i, j)], u_prev[j]));
-                let x2_dot_meas = (x[n + i] - c.x[n + i]) / h;
-                sc.e[i] = ((x2_dot_meas - c.fc[i]) - gu) - c.outputs.fhat[i];
+            let u_prev = c.outputs.u.as_slice();
+            let (gc, fc, x_prev) = (&c.gc, c.fc.as_slice(), c.x.as_slice());
+            let fhat_prev = c.outputs.fhat.as_slice();
+            let e = &mut sc.e.as_mut_slice()[..n];
+            for (i, ei) in e.iter_mut().enumerate() {
+                let gu = fma_chain_rev(m, |j| (gc[(i, j)], u_prev[j]));
+                let x2_dot_meas = (x[n + i] - x_prev[n + i]) / h;
+                *ei = ((x2_dot_meas - fc[i]) - gu) - fhat_prev[i];
             }
-            s.outputs.residual_norm = fma_chain(n, |i| (sc.e[i], sc.e[i])).sqrt();
+            s.outputs.residual_norm = fma_chain(n, |i| (e[i], e[i])).sqrt();
             // Critic: Hn = Hc(X_k) goes straight into the new state's Hp.
-            rbf_basis(x, &self.network.critic_centers, cfg.bc, &mut s.hp);
+            rbf(x, &self.network.critic_centers, cfg.bc, &mut s.hp);
             let cost = residual_cost(&sc.e, &cfg.qe);
             let step = critic_update(
                 &c.wc, &c.hp, &s.hp, cost, h, cfg.gamma, cfg.lc, cfg.wc_max, &mut s.wc,
@@ -483,7 +569,7 @@ impl<M: ControlAffine> LearningController<M> {
             s.outputs.j_hat = step.j_hat;
             s.outputs.phi = step.phi;
             // Actor.
-            rbf_basis(x, &self.network.actor_centers, cfg.ba, &mut sc.ha);
+            rbf(x, &self.network.actor_centers, cfg.ba, &mut sc.ha);
             actor_update(
                 &c.wa, &sc.ha, &sc.e, &cfg.qe, step.phi, cfg.la, cfg.kappa, cfg.sigma, h,
                 cfg.wa_max, &mut s.wa,
@@ -527,17 +613,19 @@ impl<M: ControlAffine> LearningController<M> {
         s.outputs.barrier_reached = s
             .outputs
             .z1
+            .as_slice()
             .iter()
-            .zip(cfg.kb.iter())
+            .zip(cfg.kb.as_slice())
             .any(|(z, kb)| z.abs() >= *kb);
 
         // 3. Store.
         s.x.copy_from(&sc.x);
         s.t = t;
         s.samples = c.samples + 1;
-        self.check_result(t)?;
-        self.tentative_valid = true;
-        Ok(&self.tentative.outputs)
+        if !result_is_finite(s) {
+            return Err(self.non_finite_result(t));
+        }
+        Ok(())
     }
 
     fn check_inputs(
@@ -595,7 +683,10 @@ impl<M: ControlAffine> LearningController<M> {
             .unwrap_or_else(|| format!("x[{}]", i + 1))
     }
 
-    fn check_result(&self, t: f64) -> Result<(), ControllerError> {
+    /// The error for a tentative result that [`result_is_finite`] rejected: names the first
+    /// non-finite output or weight.
+    #[cold]
+    fn non_finite_result(&self, t: f64) -> ControllerError {
         let s = &self.tentative;
         let o = &s.outputs;
         let err = |name: String, value: f64| ControllerError::NonFiniteResult { t, name, value };
@@ -606,10 +697,10 @@ impl<M: ControlAffine> LearningController<M> {
                 .into_iter()
                 .nth(j)
                 .unwrap_or_else(|| format!("u[{}]", j + 1));
-            return Err(err(name, o.u[j]));
+            return err(name, o.u[j]);
         }
         if let Some(i) = o.fhat.iter().position(|v| !v.is_finite()) {
-            return Err(err(format!("fhat_{}", self.state_name(i)), o.fhat[i]));
+            return err(format!("fhat_{}", self.state_name(i)), o.fhat[i]);
         }
         for (name, value) in [
             ("J_hat", o.j_hat),
@@ -617,17 +708,32 @@ impl<M: ControlAffine> LearningController<M> {
             ("residual_norm", o.residual_norm),
         ] {
             if !value.is_finite() {
-                return Err(err(name.into(), value));
+                return err(name.into(), value);
             }
         }
         if let Some(v) = s.wc.iter().find(|v| !v.is_finite()) {
-            return Err(err("Wc".into(), *v));
+            return err("Wc".into(), *v);
         }
-        if let Some(v) = s.wa.iter().find(|v| !v.is_finite()) {
-            return Err(err("Wa".into(), *v));
-        }
-        Ok(())
+        let v = s.wa.iter().find(|v| !v.is_finite());
+        err("Wa".into(), v.copied().unwrap_or(f64::NAN))
     }
+}
+
+/// Whether every entry of `v` is finite (branch-free, so it vectorises).
+#[inline(always)]
+fn all_finite(v: &[f64]) -> bool {
+    v.iter().fold(true, |ok, x| ok & x.is_finite())
+}
+
+/// Whether a tentative result is usable: outputs, `Ĵ`, `φ`, `‖e‖` and the weights finite.
+#[inline(always)]
+fn result_is_finite(s: &ControllerState) -> bool {
+    let o = &s.outputs;
+    all_finite(o.u.as_slice())
+        & all_finite(o.fhat.as_slice())
+        & (o.j_hat.is_finite() & o.phi.is_finite() & o.residual_norm.is_finite())
+        & all_finite(s.wc.as_slice())
+        & all_finite(s.wa.as_slice())
 }
 
 #[derive(Serialize)]
@@ -979,6 +1085,44 @@ mod tests {
             c.restore_state(other.state()),
             Err(ControllerError::StateShape(_))
         ));
+    }
+
+    /// The AVX2 + FMA path and the baseline path give the same bits (outputs and state), for
+    /// the helicopter's sizes (Nc = 32, Na = 64, n = m = 2) and odd ones.
+    #[test]
+    fn avx2_and_baseline_paths_agree() {
+        for (n, m, nc, na) in [(2, 2, 32, 64), (3, 4, 37, 13), (1, 1, 16, 5)] {
+            let mut cfg = config(n, nc, na);
+            cfg.kb = DVector::from_element(n, 5.0);
+            let net =
+                Network::random(11, nc, na, &cfg.critic_bounds, &cfg.actor_bounds, n).unwrap();
+            let model = Masses { n, m, c: 0.3 };
+            let mut a = LearningController::new(model.clone(), cfg.clone(), net.clone()).unwrap();
+            let mut b = LearningController::new(model, cfg, net).unwrap();
+            for k in 0..400 {
+                let (t, x, xd) = sample(k, n);
+                let dxd: Vec<f64> = xd.iter().map(|v| 0.5 * v).collect();
+                let oa = a
+                    .compute_on(true, t, 0.01, &x, &xd, &dxd, &xd)
+                    .unwrap()
+                    .clone();
+                let ob = b
+                    .compute_on(false, t, 0.01, &x, &xd, &dxd, &xd)
+                    .unwrap()
+                    .clone();
+                let bits = |o: &Outputs| -> Vec<u64> {
+                    o.u.iter()
+                        .chain(o.fhat.iter())
+                        .chain([o.j_hat, o.phi, o.residual_norm].iter())
+                        .map(|v| v.to_bits())
+                        .collect()
+                };
+                assert_eq!(bits(&oa), bits(&ob), "n = {n}, k = {k}");
+                a.commit().unwrap();
+                b.commit().unwrap();
+                assert_eq!(a.state(), b.state(), "n = {n}, k = {k}");
+            }
+        }
     }
 
     #[test]

@@ -18,9 +18,10 @@ pub struct CriticStep {
 /// Instantaneous residual cost `I = eᵀ·Qe·e` with diagonal `Qe` (`qe` its diagonal), in
 /// numpy's order `(e @ Qe) @ e`: `w_i = e_i·q_i`, then the fused chain
 /// `fma(w_{n−1}, e_{n−1}, … fma(w_1, e_1, w_0·e_0))` (OpenBLAS `ddot` for short vectors).
+#[inline(always)]
 pub fn residual_cost(e: &DVector<f64>, qe: &DVector<f64>) -> f64 {
     let mut cost = 0.0;
-    for (i, (&ei, &qi)) in e.iter().zip(qe.iter()).enumerate() {
+    for (i, (&ei, &qi)) in e.as_slice().iter().zip(qe.as_slice()).enumerate() {
         let w = ei * qi;
         cost = if i == 0 { w * ei } else { w.mul_add(ei, cost) };
     }
@@ -33,49 +34,46 @@ pub fn residual_cost(e: &DVector<f64>, qe: &DVector<f64>) -> f64 {
 /// then the lanes pairwise; the tail (`n mod 16`) fused one by one. Bit-identical to numpy
 /// for `n` a multiple of 32 (the default `Nc = 32`, checked against numpy 2.4 /
 /// scipy-openblas 0.3.31); a faithful dot product for any `n`.
+///
+/// Written lane by lane so that, inlined into code compiled for AVX2 + FMA (the controller's
+/// sample), the 8-lane accumulators become 256-bit FMAs; the operations per lane are the same.
+#[inline(always)]
 pub fn dot_blas(x: &[f64], y: &[f64]) -> f64 {
-    debug_assert_eq!(x.len(), y.len());
+    assert_eq!(x.len(), y.len(), "dot_blas: lengths differ");
     let n = x.len();
     let n16 = n & !15;
+    let n32 = n16 & !31;
     let mut dot = 0.0;
     if n16 > 0 {
-        let n32 = n16 & !31;
-        let mut acc8 = [[0.0f64; 8]; 4];
-        let mut i = 0;
-        while i < n32 {
-            for (r, lanes) in acc8.iter_mut().enumerate() {
-                for (l, a) in lanes.iter_mut().enumerate() {
-                    let j = i + 8 * r + l;
-                    *a = x[j].mul_add(y[j], *a);
-                }
-            }
-            i += 32;
-        }
-        let mut acc4 = [[0.0f64; 4]; 4];
-        for (a4, a8) in acc4.iter_mut().zip(acc8.iter()) {
-            for l in 0..4 {
-                a4[l] = a8[l] + a8[l + 4];
+        // acc8[8·r + l]: accumulator r ∈ 0..4, lane l ∈ 0..8.
+        let mut acc8 = [0.0f64; 32];
+        for (xb, yb) in x[..n32].chunks_exact(32).zip(y[..n32].chunks_exact(32)) {
+            for ((a, &xj), &yj) in acc8.iter_mut().zip(xb).zip(yb) {
+                *a = xj.mul_add(yj, *a);
             }
         }
-        while i < n16 {
-            for (r, lanes) in acc4.iter_mut().take(2).enumerate() {
-                for (l, a) in lanes.iter_mut().enumerate() {
-                    let j = i + 4 * r + l;
-                    *a = x[j].mul_add(y[j], *a);
-                }
+        // acc4[4·r + l] = lanes l and l + 4 of accumulator r.
+        let mut acc4: [f64; 16] = std::array::from_fn(|k| {
+            let (r, l) = (k / 4, k % 4);
+            acc8[8 * r + l] + acc8[8 * r + l + 4]
+        });
+        // Blocks of 8 into accumulators 0 and 1.
+        for (xb, yb) in x[n32..n16].chunks_exact(8).zip(y[n32..n16].chunks_exact(8)) {
+            for ((a, &xj), &yj) in acc4[..8].iter_mut().zip(xb).zip(yb) {
+                *a = xj.mul_add(yj, *a);
             }
-            i += 8;
         }
         let s: [f64; 4] =
-            std::array::from_fn(|l| ((acc4[0][l] + acc4[1][l]) + acc4[2][l]) + acc4[3][l]);
+            std::array::from_fn(|l| ((acc4[l] + acc4[4 + l]) + acc4[8 + l]) + acc4[12 + l]);
         dot = (s[0] + s[2]) + (s[1] + s[3]);
     }
-    for j in n16..n {
-        dot = y[j].mul_add(x[j], dot);
+    for (&xj, &yj) in x[n16..].iter().zip(&y[n16..]) {
+        dot = yj.mul_add(xj, dot);
     }
     dot
 }
 
+#[inline(always)]
 fn dot(a: &DVector<f64>, b: &DVector<f64>) -> f64 {
     dot_blas(a.as_slice(), b.as_slice())
 }
@@ -91,6 +89,7 @@ fn dot(a: &DVector<f64>, b: &DVector<f64>) -> f64 {
 /// weights do not move then), `hn` the features of the new sample, `cost` = `I` =
 /// [`residual_cost`]. The dot products are [`dot_blas`]; the element update is evaluated as numpy
 /// does: `((lc·φ)·Hp_i)/norm·h`.
+#[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn critic_update(
     wc: &DVector<f64>,
@@ -108,7 +107,8 @@ pub fn critic_update(
     let phi = cost * h + gamma * (jn - j);
     let norm = 1.0 + dot(hp, hp);
     let lc_phi = lc * phi;
-    for ((w_new, &w), &hpi) in wc_new.iter_mut().zip(wc.iter()).zip(hp.iter()) {
+    let wc_new = wc_new.as_mut_slice();
+    for ((w_new, &w), &hpi) in wc_new.iter_mut().zip(wc.as_slice()).zip(hp.as_slice()) {
         *w_new = (w + lc_phi * hpi / norm * h).clamp(-wc_max, wc_max);
     }
     // Python's max(0.0, J): 0.0 unless J > 0.
