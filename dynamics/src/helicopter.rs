@@ -308,6 +308,11 @@ impl Helicopter {
     /// `solve_ivp(env.dynamics, [t, t + dt], env.X, args=(u,), method='RK45', ...)` when
     /// `t0 = k·dt`, `h = dt` and the integrator has the default settings.
     ///
+    /// The right-hand side is [`derivative`](Self::derivative) with everything that depends
+    /// only on the parameters, `u` and `tau` computed once per call (`Lcm²` and its products,
+    /// β1, the first row of `G·u`, `τp/β1`), by the same operations, so the result is the same
+    /// bits as integrating `derivative` itself (tested).
+    ///
     /// # Errors
     /// As [`DormandPrince::integrate`]; `x` is unchanged on error.
     pub fn integrate(
@@ -319,7 +324,85 @@ impl Helicopter {
         tau: &[f64; 2],
         h: f64,
     ) -> Result<StepStats, IntegratorError> {
-        integrator.integrate(|_, x| self.derivative(x, u, tau), t0, x, h)
+        let held = HeldInputs::new(&self.params, u, tau);
+        // Inlined into the integrator, so it is compiled with the integrator's FMA.
+        integrator.integrate(
+            #[inline(always)]
+            |_, x| held.derivative(x),
+            t0,
+            x,
+            h,
+        )
+    }
+}
+
+/// The parts of [`Helicopter::derivative`] that are constant while the voltages and the
+/// disturbance are held, each computed as `derivative` computes it.
+#[derive(Debug, Clone, Copy)]
+struct HeldInputs {
+    /// `(M·g)·Lcm`.
+    m_g_lcm: f64,
+    /// `M·Lcm²`.
+    m_lcm2: f64,
+    /// `(2·M)·Lcm²`.
+    two_m_lcm2: f64,
+    /// β1 = Jp + M·Lcm².
+    beta1: f64,
+    /// `fma(Kpp/β1, u0, (Kpy/β1)·u1)`: the first row of `G·u`.
+    gu0: f64,
+    /// `τp/β1`.
+    tau0_beta1: f64,
+    jy: f64,
+    dp: f64,
+    dy: f64,
+    kyp: f64,
+    kyy: f64,
+    u: [f64; 2],
+    tau1: f64,
+}
+
+impl HeldInputs {
+    #[inline(always)]
+    fn new(p: &HelicopterParams, u: &[f64; 2], tau: &[f64; 2]) -> Self {
+        let lcm2 = square_as_pow(p.lcm);
+        let m_lcm2 = p.m * lcm2;
+        let beta1 = p.jp + m_lcm2;
+        Self {
+            m_g_lcm: p.m * p.g * p.lcm,
+            m_lcm2,
+            two_m_lcm2: 2.0 * p.m * lcm2,
+            beta1,
+            gu0: (p.kpp / beta1).mul_add(u[0], (p.kpy / beta1) * u[1]),
+            tau0_beta1: tau[0] / beta1,
+            jy: p.jy,
+            dp: p.dp,
+            dy: p.dy,
+            kyp: p.kyp,
+            kyy: p.kyy,
+            u: *u,
+            tau1: tau[1],
+        }
+    }
+
+    /// [`Helicopter::derivative`] with these inputs: the same operations on the same values.
+    #[inline(always)]
+    fn derivative(&self, x: &[f64; 4]) -> [f64; 4] {
+        let [theta, _psi, dtheta, dpsi] = *x;
+        let (sin, cos) = (theta.sin(), theta.cos());
+        let beta2 = -(self.m_g_lcm * cos)
+            - self.dp * dtheta
+            - self.m_lcm2 * square_as_pow(dpsi) * sin * cos;
+        let gamma1 = self.jy + self.m_lcm2 * square_as_pow(cos);
+        let gamma2 = -(self.dy * dpsi) + self.two_m_lcm2 * dpsi * dtheta * sin * cos;
+        let g10 = self.kyp / gamma1;
+        let g11 = self.kyy / gamma1;
+        let gu1 = g10.mul_add(self.u[0], g11 * self.u[1]);
+        [
+            x[2],
+            x[3],
+            (beta2 / self.beta1 + self.gu0) + self.tau0_beta1,
+            (gamma2 / gamma1 + gu1) + self.tau1 / gamma1,
+        ]
     }
 }
 
@@ -466,6 +549,47 @@ mod tests {
         // −3.715664855 + 0.0695920351·3 + 0.0974288492·(−7) + 0.01/0.02155419075
         //   = −3.715664855 + 0.2087761053 − 0.6820019444 + 0.4639469009 = −3.724943793
         assert!(close(d[2], -3.724943793, 1e-9), "{}", d[2]);
+    }
+
+    /// `integrate`'s hoisted right-hand side is `derivative` bit for bit, and so is the
+    /// integration (nominal and Quanser parameters, with and without disturbance).
+    #[test]
+    fn held_inputs_derivative_is_derivative() {
+        let mut s: u64 = 0x0123_4567_89ab_cdef;
+        let mut u01 = move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for params in [HelicopterParams::default(), HelicopterParams::quanser()] {
+            let heli = Helicopter::new(params);
+            for k in 0..20_000 {
+                let x = [3.0 * u01(), 5.0 * u01(), 10.0 * u01(), 10.0 * u01()];
+                let u = [50.0 * u01(), 50.0 * u01()];
+                let tau = if k % 2 == 0 {
+                    [0.0, 0.0]
+                } else {
+                    [0.1 * u01(), 0.1 * u01()]
+                };
+                let held = HeldInputs::new(&heli.params, &u, &tau);
+                let (a, b) = (held.derivative(&x), heli.derivative(&x, &u, &tau));
+                assert_eq!(
+                    a.map(f64::to_bits),
+                    b.map(f64::to_bits),
+                    "{x:?} {u:?} {tau:?}"
+                );
+                if k % 100 == 0 {
+                    let mut dp = DormandPrince::<4>::default();
+                    let (mut y1, mut y2) = (x, x);
+                    heli.integrate(&mut dp, 0.25, &mut y1, &u, &tau, 1e-3)
+                        .unwrap();
+                    dp.integrate(|_, y| heli.derivative(y, &u, &tau), 0.25, &mut y2, 1e-3)
+                        .unwrap();
+                    assert_eq!(y1.map(f64::to_bits), y2.map(f64::to_bits));
+                }
+            }
+        }
     }
 
     #[test]

@@ -274,7 +274,7 @@ fn combine<const D: usize>(k: &[[f64; D]; N_STAGES + 1], coef: &[f64], i: usize)
 
 /// scipy's `norm`: `np.linalg.norm(x) / x.size ** 0.5`, with the dot product as a sequential
 /// FMA chain (OpenBLAS `ddot` on short vectors).
-#[inline]
+#[inline(always)]
 fn rms_norm<const D: usize>(x: &[f64; D]) -> f64 {
     let mut sum = 0.0;
     for v in x {
@@ -283,7 +283,15 @@ fn rms_norm<const D: usize>(x: &[f64; D]) -> f64 {
     sum.sqrt() / (D as f64).sqrt()
 }
 
+/// Whether the CPU has FMA (cached by the standard library after the first call).
+#[cfg(target_arch = "x86_64")]
+#[inline]
+pub(crate) fn has_fma() -> bool {
+    std::arch::is_x86_feature_detected!("fma")
+}
+
 /// The next representable number above `t` (`np.nextafter(t, inf)` for finite `t`).
+#[inline(always)]
 fn next_up(t: f64) -> f64 {
     if t == 0.0 {
         f64::from_bits(1)
@@ -294,6 +302,7 @@ fn next_up(t: f64) -> f64 {
     }
 }
 
+#[inline(always)]
 fn all_finite<const D: usize>(x: &[f64; D]) -> bool {
     x.iter().all(|v| v.is_finite())
 }
@@ -346,9 +355,46 @@ impl<const D: usize> DormandPrince<D> {
     /// .y[:, -1]`. For the original's plant step, pass `t0 = k·dt`, `h = dt` and a closure
     /// that holds the voltages fixed (see [`crate::Helicopter::integrate`]).
     ///
+    /// On x86-64 CPUs with FMA the whole call, `f` included when it inlines, is compiled for
+    /// FMA (each `mul_add` one instruction instead of a call into the software `fma`); the
+    /// operations and their order are the same, and an FMA is exact-then-rounded either way, so
+    /// the result is the same bits.
+    ///
     /// # Errors
     /// See [`IntegratorError`]; `y` is left unchanged on error.
     pub fn integrate(
+        &mut self,
+        f: impl FnMut(f64, &[f64; D]) -> [f64; D],
+        t0: f64,
+        y: &mut [f64; D],
+        h: f64,
+    ) -> Result<StepStats, IntegratorError> {
+        #[cfg(target_arch = "x86_64")]
+        if has_fma() {
+            // SAFETY: the CPU has FMA (and so AVX).
+            return unsafe { self.integrate_fma(f, t0, y, h) };
+        }
+        self.integrate_body(f, t0, y, h)
+    }
+
+    /// [`integrate`](Self::integrate) compiled for FMA.
+    ///
+    /// # Safety
+    /// The CPU must support FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "fma")]
+    unsafe fn integrate_fma(
+        &mut self,
+        f: impl FnMut(f64, &[f64; D]) -> [f64; D],
+        t0: f64,
+        y: &mut [f64; D],
+        h: f64,
+    ) -> Result<StepStats, IntegratorError> {
+        self.integrate_body(f, t0, y, h)
+    }
+
+    #[inline(always)]
+    fn integrate_body(
         &mut self,
         mut f: impl FnMut(f64, &[f64; D]) -> [f64; D],
         t0: f64,
@@ -469,15 +515,20 @@ impl<const D: usize> DormandPrince<D> {
                     });
                 }
                 if error_norm < 1.0 {
-                    let mut factor = if error_norm == 0.0 {
-                        MAX_FACTOR
-                    } else {
-                        MAX_FACTOR.min(SAFETY * error_norm.powf(ERROR_EXPONENT))
-                    };
-                    if rejected {
-                        factor = factor.min(1.0);
+                    // The grown step only matters if another step follows (t_new < t_bound,
+                    // see the end of the outer loop); skipping the `powf` otherwise changes
+                    // nothing observable.
+                    if t_new - t_bound < 0.0 {
+                        let mut factor = if error_norm == 0.0 {
+                            MAX_FACTOR
+                        } else {
+                            MAX_FACTOR.min(SAFETY * error_norm.powf(ERROR_EXPONENT))
+                        };
+                        if rejected {
+                            factor = factor.min(1.0);
+                        }
+                        h_try *= factor;
                     }
-                    h_try *= factor;
                     break (t_new, y_new);
                 }
                 h_try *= MIN_FACTOR.max(SAFETY * error_norm.powf(ERROR_EXPONENT));
@@ -499,7 +550,7 @@ impl<const D: usize> DormandPrince<D> {
 
     /// scipy `rk_step`: one Dormand–Prince step of size `h` from `(t, y)` with `f(t, y) = f0`.
     /// Fills the stages `K[0..=6]` (the last is `f(t + h, y_new)`) and returns `y_new`.
-    #[inline]
+    #[inline(always)]
     fn rk_step(
         &mut self,
         f: &mut impl FnMut(f64, &[f64; D]) -> [f64; D],
@@ -528,6 +579,7 @@ impl<const D: usize> DormandPrince<D> {
 }
 
 /// scipy `select_initial_step` (Hairer, Nørsett & Wanner, Sec. II.4) for the forward direction.
+#[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn select_initial_step<const D: usize>(
     f: &mut impl FnMut(f64, &[f64; D]) -> [f64; D],
@@ -578,11 +630,21 @@ fn select_initial_step<const D: usize>(
         c[i] = (f1[i] - f0[i]) / scale[i];
     }
     let d2 = rms_norm(&c) / h0;
-    let h1 = if d1 <= 1e-15 && d2 <= 1e-15 {
-        1e-6_f64.max(h0 * 1e-3)
-    } else {
-        (0.01 / d1.max(d2)).powf(1.0 / (ERROR_ESTIMATOR_ORDER + 1.0))
-    };
+    if d1 <= 1e-15 && d2 <= 1e-15 {
+        let h1 = 1e-6_f64.max(h0 * 1e-3);
+        return Ok((100.0 * h0).min(h1).min(interval_length).min(max_step));
+    }
+    let q = 0.01 / d1.max(d2);
+    // The step is min(100·h0, h1, interval, max_step) with h1 = q^(1/5). When q is clearly
+    // above the fifth power of the other three's minimum m0, h1 > m0 whatever the rounding of
+    // `powf` (< 1 ulp) and of m0⁵ (a few ulps, against a 0.1 % margin), so the result is m0 and
+    // the `powf` can be skipped: the usual case for a 1 ms step (q ≈ 1e-8, m0⁵ ≤ 1e-15).
+    let m0 = (100.0 * h0).min(interval_length).min(max_step);
+    let m0_5 = m0 * m0 * m0 * m0 * m0;
+    if m0 >= 1e-60 && m0.is_finite() && q.is_finite() && q >= 1.001 * m0_5 {
+        return Ok(m0);
+    }
+    let h1 = q.powf(1.0 / (ERROR_ESTIMATOR_ORDER + 1.0));
     Ok((100.0 * h0).min(h1).min(interval_length).min(max_step))
 }
 
@@ -827,6 +889,96 @@ mod tests {
             matches!(err, IntegratorError::StepSizeUnderflow { .. }),
             "{err:?}"
         );
+    }
+
+    /// The FMA-compiled integration and the baseline one give the same bits.
+    #[test]
+    fn fma_and_baseline_paths_agree() {
+        let rhs = |t: f64, y: &[f64; 4]| {
+            [
+                y[2],
+                y[3],
+                -y[0].sin() * (1.0 + 0.1 * t) + 0.3f64.mul_add(y[3], -0.2 * y[2]),
+                y[1].cos() * y[2] - y[0].mul_add(y[1], 0.5),
+            ]
+        };
+        let mut a = DormandPrince::<4>::default();
+        let mut b = DormandPrince::<4>::default();
+        let (mut ya, mut yb) = ([0.3, -0.2, 1.0, 0.5], [0.3, -0.2, 1.0, 0.5]);
+        for k in 0..2000 {
+            let t = k as f64 * 1e-3;
+            let sa = a.integrate(rhs, t, &mut ya, 1e-3).unwrap();
+            let sb = b.integrate_body(rhs, t, &mut yb, 1e-3).unwrap();
+            assert_eq!(sa, sb);
+            assert_eq!(ya.map(f64::to_bits), yb.map(f64::to_bits), "k = {k}");
+        }
+        // One long adaptive call (several steps, the step-growth path).
+        let mut c = DormandPrince::<4>::new(settings(1e-8, 1e-10, f64::INFINITY)).unwrap();
+        let (mut ya, mut yb) = ([0.3, -0.2, 1.0, 0.5], [0.3, -0.2, 1.0, 0.5]);
+        let sa = c.integrate(rhs, 0.0, &mut ya, 5.0).unwrap();
+        let sb = c.integrate_body(rhs, 0.0, &mut yb, 5.0).unwrap();
+        assert!(sa.internal_steps > 10, "{sa:?}");
+        assert_eq!(sa, sb);
+        assert_eq!(ya.map(f64::to_bits), yb.map(f64::to_bits));
+    }
+
+    /// The shortcut that skips `powf` in `select_initial_step` never changes the step: checked
+    /// against scipy's formula over states, derivatives and intervals of many magnitudes.
+    #[test]
+    fn initial_step_shortcut_is_exact() {
+        let mut s: u64 = 0x5851_f42d_4c95_7f2d;
+        let mut next = move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            s
+        };
+        let (rtol, atol) = (1e-6, 1e-9);
+        let mut shortcut_taken = 0;
+        for k in 0..200_000 {
+            let mag = |r: u64| 10f64.powi((r % 24) as i32 - 12);
+            let unit = |r: u64| (r >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
+            let y0 = [0, 1].map(|_| unit(next()) * mag(next()));
+            let slope = [0, 1].map(|_| unit(next()) * mag(next()));
+            let (interval, max_step) = (mag(next()) * 10.0, [1e-3, f64::INFINITY][k % 2]);
+            let f = |_: f64, y: &[f64; 2]| [slope[0] + y[1], slope[1] - 0.5 * y[0]];
+            let f0 = f(0.0, &y0);
+            let mut stats = StepStats::default();
+            let got = select_initial_step(
+                &mut { f },
+                0.0,
+                &y0,
+                &f0,
+                interval,
+                max_step,
+                rtol,
+                atol,
+                &mut stats,
+            )
+            .unwrap();
+            // scipy's formula, always through powf.
+            let scale = [0, 1].map(|i| atol + y0[i].abs() * rtol);
+            let d0 = rms_norm(&[0, 1].map(|i| y0[i] / scale[i]));
+            let d1 = rms_norm(&[0, 1].map(|i| f0[i] / scale[i]));
+            let h0 = if d0 < 1e-5 || d1 < 1e-5 {
+                1e-6
+            } else {
+                0.01 * d0 / d1
+            }
+            .min(interval);
+            let y1 = [0, 1].map(|i| y0[i] + h0 * f0[i]);
+            let f1 = f(h0, &y1);
+            let d2 = rms_norm(&[0, 1].map(|i| (f1[i] - f0[i]) / scale[i])) / h0;
+            let h1 = if d1 <= 1e-15 && d2 <= 1e-15 {
+                1e-6_f64.max(h0 * 1e-3)
+            } else {
+                (0.01 / d1.max(d2)).powf(1.0 / 5.0)
+            };
+            let want = (100.0 * h0).min(h1).min(interval).min(max_step);
+            assert_eq!(got.to_bits(), want.to_bits(), "{y0:?} {slope:?} {interval}");
+            shortcut_taken += usize::from(h1 > (100.0 * h0).min(interval).min(max_step));
+        }
+        assert!(shortcut_taken > 1000, "{shortcut_taken}");
     }
 
     #[test]
