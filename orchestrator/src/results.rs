@@ -3,7 +3,8 @@
 //!
 //! CSV format: header `time,<component>.<variable>,…`, one row per output interval plus the final
 //! row at t_end, numbers in Rust's shortest round-trip form (`{:?}` of `f64`: parsing the text
-//! gives back the same bits).
+//! gives back the same bits). [`write_f64`] produces exactly that text, several times faster
+//! than the formatting machinery (Ryū), so writing every step costs little next to the FMUs.
 
 use std::fs::File;
 use std::io::{self, BufWriter, Write};
@@ -19,6 +20,8 @@ pub struct CsvWriter<W: Write> {
     out: W,
     interval: u64,
     steps: u64,
+    /// One row of text, reused (no allocation per row once it has grown).
+    line: Vec<u8>,
 }
 
 impl CsvWriter<BufWriter<File>> {
@@ -44,6 +47,7 @@ impl<W: Write> CsvWriter<W> {
             out,
             interval: interval.max(1),
             steps: 0,
+            line: Vec::with_capacity(512),
         }
     }
 
@@ -68,16 +72,80 @@ impl<W: Write> Observer for CsvWriter<W> {
     }
 
     fn record(&mut self, _k: u64, time: f64, values: &[f64]) -> io::Result<()> {
-        write!(self.out, "{time:?}")?;
-        for v in values {
-            write!(self.out, ",{v:?}")?;
+        let line = &mut self.line;
+        line.clear();
+        write_f64(line, time);
+        for &v in values {
+            line.push(b',');
+            write_f64(line, v);
         }
-        self.out.write_all(b"\n")
+        line.push(b'\n');
+        self.out.write_all(line)
     }
 
     fn finish(&mut self) -> io::Result<()> {
         self.out.flush()
     }
+}
+
+/// Append `x` to `out` exactly as `format!("{x:?}")` writes it: the shortest text that parses
+/// back to the same bits, in decimal notation for 1e-4 ≤ |x| < 1e16 (and 0) with at least one
+/// digit after the point (`1.0`), in exponential notation otherwise (`1e-7`, `1.5e16`), `NaN`,
+/// `inf`, `-inf`.
+///
+/// Ryū finds the same shortest digits as the standard library except at an exact tie between
+/// two shortest candidates (it rounds half to even, the standard library half up), and it
+/// switches to exponential notation at 1e-5 instead of 1e-4. Ties need a value whose exact
+/// decimal expansion has at most 18 significant digits ([`short_exact`]); those, the band
+/// 1e-5 ≤ |x| < 1e-4, |x| ≥ 1e16 and non-finite values go through the standard formatting.
+#[inline]
+pub fn write_f64(out: &mut Vec<u8>, x: f64) {
+    let a = x.abs();
+    if a == 0.0 || (a < 1e16 && !(1e-5..1e-4).contains(&a) && !short_exact(x)) {
+        let mut buf = ryu::Buffer::new();
+        out.extend_from_slice(buf.format_finite(x).as_bytes());
+    } else {
+        // Rare: NaN, ±inf, 1e-5 ≤ |x| < 1e-4, |x| ≥ 1e16 and short exact values.
+        let _ = write!(out, "{x:?}");
+    }
+}
+
+/// Whether finite, non-integer `x` has an exact decimal expansion of at most 18 significant
+/// digits (so that two shortest round-trip candidates can be equally close to it). Integers
+/// below 2^64 and NaN/inf count as not short (integers below 1e16 print exactly either way).
+#[inline]
+fn short_exact(x: f64) -> bool {
+    const POW5: [u64; 26] = {
+        let mut p = [1u64; 26];
+        let mut i = 1;
+        while i < 26 {
+            p[i] = p[i - 1] * 5;
+            i += 1;
+        }
+        p
+    };
+    let bits = x.to_bits();
+    let biased = ((bits >> 52) & 0x7ff) as i32;
+    let frac = bits & ((1u64 << 52) - 1);
+    if biased == 0x7ff {
+        return false;
+    }
+    let (m, e) = if biased == 0 {
+        (frac, -1074)
+    } else {
+        (frac | (1u64 << 52), biased - 1075)
+    };
+    if m == 0 {
+        return false;
+    }
+    let tz = m.trailing_zeros();
+    let (m, e) = (m >> tz, e + tz as i32);
+    if e >= 0 {
+        return false;
+    }
+    // x = m / 2^j = m·5^j / 10^j: its significant digits are those of m·5^j.
+    let j = (-e) as usize;
+    j < POW5.len() && u128::from(m) * u128::from(POW5[j]) < 1_000_000_000_000_000_000
 }
 
 /// Results kept in memory at every communication step (or every `interval` steps), row-major.
@@ -233,5 +301,92 @@ impl Observer for TimeSeries {
 
     fn finish(&mut self) -> io::Result<()> {
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn same_as_debug(x: f64) {
+        let mut out = Vec::new();
+        write_f64(&mut out, x);
+        assert_eq!(
+            String::from_utf8(out).unwrap(),
+            format!("{x:?}"),
+            "bits {:#018x}",
+            x.to_bits()
+        );
+    }
+
+    #[test]
+    fn write_f64_is_debug_formatting() {
+        let special = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            0.1,
+            1e-4,
+            -1e-4,
+            1e-5,
+            9.999999999999999e-5,
+            1e-5f64.next_up(),
+            9.99999e-6,
+            1e-7,
+            1.5e-7,
+            5e-324,
+            f64::MIN_POSITIVE,
+            1e15,
+            9_999_999_999_999_998.0,
+            1e16,
+            1.5e16,
+            1e21,
+            123_456_789.0,
+            f64::from_bits(0x42d5_ea58_d816_0528), // 96385028347924.625: a tie
+            0.000_112_5,
+            1.125,
+            0.5,
+            0.375,
+            1_152_921_504_606_846_976.0,
+            f64::MAX,
+            f64::MIN,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            0.001,
+            25.0,
+            24.999,
+            std::f64::consts::PI,
+        ];
+        for x in special {
+            same_as_debug(x);
+            same_as_debug(-x);
+        }
+        // Random bit patterns (every exponent) and random values of the magnitudes a run has.
+        let mut s: u64 = 0x9e37_79b9_7f4a_7c15;
+        let mut next = || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            s
+        };
+        for _ in 0..300_000 {
+            same_as_debug(f64::from_bits(next()));
+            let m = (next() >> 11) as f64 / (1u64 << 53) as f64;
+            let e = (next() % 40) as i32 - 20;
+            same_as_debug(m * 10f64.powi(e));
+            // Few fraction bits: where ties between two shortest candidates happen.
+            let k = next() >> (11 + next() % 50);
+            let n = (next() % 40) as i32;
+            same_as_debug(k as f64 / 2f64.powi(n));
+        }
+        // Around every power of ten.
+        for e in -30..30 {
+            let p = 10f64.powi(e);
+            for x in [p, p.next_up(), p.next_down()] {
+                same_as_debug(x);
+            }
+        }
     }
 }
