@@ -189,6 +189,9 @@ pub enum MasterError {
     /// An observer could not write.
     #[error("writing results: {0}")]
     Observer(#[from] std::io::Error),
+    /// [`Master::run`] was called again without [`Master::reset`] in between.
+    #[error("this system has already run: reset it (fmi2Reset) before running it again")]
+    AlreadyRun,
 }
 
 /// A variable of a component, resolved to indices.
@@ -212,6 +215,31 @@ pub struct Connection {
 struct Component {
     name: String,
     slave: Box<dyn Slave>,
+}
+
+/// Whether `value` may be set on `v` (labelled `label`) before initialization: same base type,
+/// and a variable the master may set (an input, a parameter, or one with a start value).
+fn check_start(label: &str, v: &VariableInfo, value: &Value) -> Result<(), MasterError> {
+    let bad = |reason: String| MasterError::BadStartValue {
+        target: label.to_owned(),
+        value: value.to_string(),
+        reason,
+    };
+    if v.base_type != value.base_type() {
+        return Err(bad(format!(
+            "{label} is {}, the value is {}",
+            base_type_name(v.base_type),
+            base_type_name(value.base_type())
+        )));
+    }
+    if !v.settable_before_init() {
+        return Err(bad(format!(
+            "{label} is a {} computed by the FMU; only inputs, parameters and variables with a \
+             start value (initial exact or approx) can be set",
+            causality_name(v.causality)
+        )));
+    }
+    Ok(())
 }
 
 /// Assembles a system: components, connections, start values and recorded variables.
@@ -366,28 +394,7 @@ impl SystemBuilder {
         value: Value,
     ) -> Result<(), MasterError> {
         let r = self.resolve(component, variable)?;
-        let v = self.var(r);
-        let bad = |reason: String| MasterError::BadStartValue {
-            target: self.label(r),
-            value: value.to_string(),
-            reason,
-        };
-        if v.base_type != value.base_type() {
-            return Err(bad(format!(
-                "{} is {}, the value is {}",
-                self.label(r),
-                base_type_name(v.base_type),
-                base_type_name(value.base_type())
-            )));
-        }
-        if !v.settable_before_init() {
-            return Err(bad(format!(
-                "{} is a {} computed by the FMU; only inputs, parameters and variables with a \
-                 start value (initial exact or approx) can be set",
-                self.label(r),
-                causality_name(v.causality)
-            )));
-        }
+        check_start(&self.label(r), self.var(r), &value)?;
         self.start_values.retain(|(t, _)| *t != r);
         self.start_values.push((r, value));
         Ok(())
@@ -494,6 +501,9 @@ impl SystemBuilder {
             columns,
             buffers,
             connection_labels,
+            run_start_values: Vec::new(),
+            ran: false,
+            last_time: 0.0,
         })
     }
 }
@@ -747,9 +757,16 @@ pub struct RunSummary {
     pub grid: Grid,
     /// Wall time of initialization plus stepping.
     pub wall_time: Duration,
+    /// Wall time of the stepping loop alone: the N communication steps (exchange, record,
+    /// `fmi2DoStep`) and the final exchange at t_end; initialization not included.
+    pub loop_time: Duration,
 }
 
-/// A built system, ready to run once.
+/// A built system, ready to run.
+///
+/// A master runs once; [`reset`](Self::reset) (`fmi2Reset` on every slave) makes it ready for
+/// another run with the same instances, e.g. the next scenario of a sweep. Start values given
+/// with [`set_start`](Self::set_start) apply to the next run only.
 pub struct Master {
     algorithm: Algorithm,
     components: Vec<Component>,
@@ -762,6 +779,12 @@ pub struct Master {
     columns: Vec<Column>,
     buffers: Buffers,
     connection_labels: Vec<(String, String)>,
+    /// Start values for the next run only, applied after `start_values`.
+    run_start_values: Vec<(usize, u32, Value)>,
+    /// Whether the slaves have been initialized since they were built or reset.
+    ran: bool,
+    /// The time the slaves were last at (for an error of `reset`).
+    last_time: f64,
 }
 
 impl fmt::Debug for Master {
@@ -870,6 +893,65 @@ impl Master {
         self.stages.len()
     }
 
+    /// The index of the component named `name`.
+    pub fn component_index(&self, name: &str) -> Option<usize> {
+        self.components.iter().position(|c| c.name == name)
+    }
+
+    /// Set `component.variable` to `value` for the next run only, after (and winning over) the
+    /// start values given to the [`SystemBuilder`]; a later call for the same variable replaces
+    /// an earlier one. Checked like [`SystemBuilder::set_start`]. Cleared by
+    /// [`reset`](Self::reset).
+    pub fn set_start(
+        &mut self,
+        component: &str,
+        variable: &str,
+        value: Value,
+    ) -> Result<(), MasterError> {
+        let c = self
+            .component_index(component)
+            .ok_or_else(|| MasterError::UnknownComponent {
+                name: component.to_owned(),
+                known: self.component_names().join(", "),
+            })?;
+        let info = self.components[c].slave.model_info();
+        let v = info
+            .variable(variable)
+            .ok_or_else(|| MasterError::UnknownVariable {
+                component: component.to_owned(),
+                model: info.model_name.clone(),
+                variable: variable.to_owned(),
+            })?;
+        check_start(&format!("{component}.{variable}"), v, &value)?;
+        let vr = v.value_reference;
+        let ty = v.base_type;
+        self.run_start_values
+            .retain(|(rc, rvr, rv)| !(*rc == c && *rvr == vr && rv.base_type() == ty));
+        self.run_start_values.push((c, vr, value));
+        Ok(())
+    }
+
+    /// Whether the master has run (initialized its slaves) since it was built or reset.
+    pub fn has_run(&self) -> bool {
+        self.ran
+    }
+
+    /// `fmi2Reset` on every slave: back to the Instantiated state with the FMUs' start values,
+    /// ready for another [`run`](Self::run) with the same instances. The start values given
+    /// to the builder are applied again by that run; those of [`set_start`](Self::set_start)
+    /// are dropped.
+    pub fn reset(&mut self) -> Result<(), MasterError> {
+        self.run_start_values.clear();
+        for c in 0..self.components.len() {
+            self.components[c]
+                .slave
+                .reset()
+                .map_err(fail(&self.components, c, self.last_time))?;
+        }
+        self.ran = false;
+        Ok(())
+    }
+
     /// Run the experiment, reporting rows to `observers`. On failure the observers are finished
     /// (flushed) before the error is returned.
     pub fn run(
@@ -878,10 +960,15 @@ impl Master {
         observers: &mut [&mut dyn Observer],
     ) -> Result<RunSummary, MasterError> {
         let grid = experiment.grid()?;
+        if self.ran {
+            return Err(MasterError::AlreadyRun);
+        }
         let started = Instant::now();
         for o in observers.iter_mut() {
             o.start(&self.columns, &grid)?;
         }
+        self.ran = true;
+        self.last_time = grid.start;
         let result = self.run_inner(experiment, &grid, observers);
         let mut finish_error = None;
         for o in observers.iter_mut() {
@@ -889,7 +976,7 @@ impl Master {
                 finish_error.get_or_insert(e);
             }
         }
-        result?;
+        let loop_time = result?;
         if let Some(e) = finish_error {
             return Err(e.into());
         }
@@ -897,6 +984,7 @@ impl Master {
             steps: grid.steps,
             grid,
             wall_time: started.elapsed(),
+            loop_time,
         })
     }
 
@@ -992,7 +1080,7 @@ impl Master {
         experiment: &Experiment,
         grid: &Grid,
         observers: &mut [&mut dyn Observer],
-    ) -> Result<(), MasterError> {
+    ) -> Result<Duration, MasterError> {
         let t0 = grid.start;
         let stop = grid.end();
         for c in 0..self.components.len() {
@@ -1002,6 +1090,19 @@ impl Master {
                 .map_err(fail(&self.components, c, t0))?;
         }
         for (c, vr, value) in &self.start_values {
+            let replaced = self
+                .run_start_values
+                .iter()
+                .any(|(rc, rvr, rv)| rc == c && rvr == vr && rv.base_type() == value.base_type());
+            if replaced {
+                continue;
+            }
+            self.components[*c]
+                .slave
+                .set_value(*vr, value)
+                .map_err(fail(&self.components, *c, t0))?;
+        }
+        for (c, vr, value) in &self.run_start_values {
             self.components[*c]
                 .slave
                 .set_value(*vr, value)
@@ -1030,6 +1131,7 @@ impl Master {
                 .map_err(fail(&self.components, c, t0))?;
         }
         let h = grid.step;
+        let loop_started = Instant::now();
         for k in 0..grid.steps {
             let t = grid.time(k);
             self.communicate(k, t, observers)?;
@@ -1044,12 +1146,14 @@ impl Master {
             }
         }
         self.communicate(grid.steps, stop, observers)?;
+        let loop_time = loop_started.elapsed();
+        self.last_time = stop;
         for c in 0..self.components.len() {
             self.components[c]
                 .slave
                 .terminate()
                 .map_err(fail(&self.components, c, stop))?;
         }
-        Ok(())
+        Ok(loop_time)
     }
 }

@@ -86,6 +86,10 @@ impl Slave for FmuSlave {
         ok(self.instance.terminate())
     }
 
+    fn reset(&mut self) -> SlaveResult {
+        ok(self.instance.reset())
+    }
+
     #[inline]
     fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> SlaveResult {
         ok(self.instance.get_real(vrs, values))

@@ -36,6 +36,8 @@ pub struct MockSlave {
     fail: Option<(&'static str, f64)>,
     time: f64,
     saved: Vec<(Vec<f64>, f64)>,
+    /// The values at build time, restored by `reset`.
+    initial: (Vec<f64>, Vec<i32>, Vec<bool>, Vec<String>),
 }
 
 /// Builds a [`MockSlave`].
@@ -151,7 +153,14 @@ impl MockBuilder {
                     .collect()
             });
         }
+        let initial = (
+            self.reals.clone(),
+            self.integers.clone(),
+            self.booleans.clone(),
+            self.strings.clone(),
+        );
         MockSlave {
+            initial,
             name: self.name,
             info: self.info,
             reals: self.reals,
@@ -258,6 +267,18 @@ impl Slave for MockSlave {
 
     fn terminate(&mut self) -> SlaveResult {
         self.check("fmi2Terminate", String::new())
+    }
+
+    /// Restores the values the slave was built with (state captured by the closures is not
+    /// reset).
+    fn reset(&mut self) -> SlaveResult {
+        self.check("fmi2Reset", String::new())?;
+        self.reals.clone_from(&self.initial.0);
+        self.integers.clone_from(&self.initial.1);
+        self.booleans.clone_from(&self.initial.2);
+        self.strings.clone_from(&self.initial.3);
+        self.time = 0.0;
+        Ok(())
     }
 
     fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> SlaveResult {

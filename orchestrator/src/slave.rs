@@ -337,6 +337,16 @@ pub trait Slave {
     fn terminate(&mut self) -> SlaveResult {
         Ok(())
     }
+    /// `fmi2Reset`: back to the Instantiated state with the start values restored, so the slave
+    /// can run another experiment without being instantiated again. The default reports it
+    /// unsupported.
+    fn reset(&mut self) -> SlaveResult {
+        Err(SlaveError::new(
+            "fmi2Reset",
+            FailStatus::NotCalled,
+            "this slave cannot be reset",
+        ))
+    }
 
     /// `fmi2GetReal`.
     fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> SlaveResult;
