@@ -1,4 +1,5 @@
-//! The `orchestrator` command line: `run`, `info`, `validate`, `compare`, `pack-ssp`.
+//! The `orchestrator` command line: `run`, `info`, `validate`, `compare`, `pack-ssp`, `sweep`,
+//! `merge`, `montecarlo`.
 //!
 //! Every subcommand is a library function taking its parsed arguments, so tests and `cargo
 //! xtask` can call them without a process. Errors are `anyhow` here (the CLI edge); an error
@@ -21,16 +22,19 @@ use crate::plots;
 use crate::results::{CsvWriter, TimeSeries};
 use crate::slave::{ModelInfo, Value, base_type_name, causality_name};
 use crate::ssp;
+use crate::sweep::{self, Outcome, Shard, SweepError, SweepOptions};
 use crate::system::{
     ExperimentSettings, LoadError, ParamOverride, Scenario, SourceKind, output_every,
 };
 
 const EXIT_CODES: &str = "\
 Exit codes:
-  0  success (validate: no problem found)
-  1  the simulation or validation failed (bad FMU or system file, FMU error, problems found)
+  0  success (validate: no problem found; sweep: every scenario ok)
+  1  the simulation or validation failed (bad FMU or system file, FMU error, problems found;
+     sweep: at least one scenario failed, see the summary; merge: summaries that do not fit)
   2  usage error (bad flag or argument, unknown --param name, unparsable --param value,
-     output interval not a multiple of the step size)
+     output interval not a multiple of the step size, malformed scenario table or a column
+     that is not a settable variable, bad --shard or --jobs)
 
 Logging: -v shows progress information, -vv debug messages (including every FMU log message,
 with FMU debug logging switched on), -q only errors. RUST_LOG overrides both.";
@@ -64,6 +68,14 @@ pub enum Command {
     Compare(CompareArgs),
     /// Pack a .ssd and its FMUs into a self-contained .ssp archive.
     PackSsp(PackArgs),
+    /// Run many scenarios (rows of a CSV table of parameter values) in parallel and write one
+    /// metrics row per scenario to DIR/summary.csv.
+    Sweep(SweepArgs),
+    /// Join the summaries of the shards of a sweep (--shard K/N) into one, in scenario order.
+    Merge(MergeArgs),
+    /// Write a reproducible Monte Carlo scenario table over the controller's five mismatch
+    /// factors (e.g. systems/montecarlo_200.csv).
+    Montecarlo(MonteCarloArgs),
 }
 
 /// Master algorithm choice on the command line.
@@ -130,6 +142,11 @@ pub struct RunArgs {
     /// component).
     #[arg(long, short = 'o', value_name = "FILE", default_value = "results.csv")]
     pub output: PathBuf,
+    /// Also write the run's timing as JSON: {"steps", "loop_s" (the stepping loop alone),
+    /// "init_s" (setup and initialization), "total_s" (the whole command: loading and
+    /// extracting the FMUs, instantiating, running, flushing the CSV), "us_per_step"}.
+    #[arg(long, value_name = "FILE")]
+    pub timing_json: Option<PathBuf>,
 }
 
 /// `orchestrator info`.
@@ -188,6 +205,81 @@ pub struct PackArgs {
     pub fmus: Vec<PathBuf>,
 }
 
+/// `orchestrator sweep`.
+#[derive(Debug, Clone, Args)]
+pub struct SweepArgs {
+    /// The system (.ssp or .ssd) whose scenarios to run.
+    pub system: PathBuf,
+    /// The scenario table: a CSV file with a `name` column (unique, used as a file name) and
+    /// one column per parameter, `component.variable`; each row is one scenario. Cells are
+    /// parsed by the variable's declared type like --param; an empty cell leaves the parameter
+    /// as the system (and --param) set it. Lines starting with # are comments.
+    #[arg(long, value_name = "CSV")]
+    pub scenarios: PathBuf,
+    /// Worker threads, each with its own instances of the FMUs [default: all cores].
+    #[arg(long, short = 'j', value_name = "N")]
+    pub jobs: Option<usize>,
+    /// Output folder: summary.csv (or summary.shard-K-of-N.csv with --shard) and, with
+    /// --keep-results, one results CSV per scenario (<name>.csv).
+    #[arg(long, value_name = "DIR", default_value = "sweep")]
+    pub out: PathBuf,
+    /// Also write every scenario's results to DIR/<name>.csv (every --output-interval).
+    #[arg(long)]
+    pub keep_results: bool,
+    /// Run only the K-th of N interleaved slices (1-based K; scenarios whose 0-based index
+    /// ≡ K−1 mod N) and write DIR/summary.shard-K-of-N.csv; join the shards with `merge`.
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<String>,
+    /// Name of the plant component (for the metrics).
+    #[arg(long, default_value = "plant")]
+    pub plant: String,
+    /// Name of the controller component (for the metrics).
+    #[arg(long, default_value = "controller")]
+    pub controller: String,
+    /// Experiment settings and overrides (--param applies to every scenario; the table's
+    /// values win).
+    #[command(flatten)]
+    pub experiment: ExperimentArgs,
+}
+
+/// `orchestrator merge`.
+#[derive(Debug, Clone, Args)]
+pub struct MergeArgs {
+    /// The shards' summaries (summary.shard-K-of-N.csv), in any order.
+    #[arg(required = true, value_name = "SUMMARY")]
+    pub summaries: Vec<PathBuf>,
+    /// The merged summary to write.
+    #[arg(long, short = 'o', value_name = "FILE")]
+    pub out: PathBuf,
+    /// The sweep's scenario table: also check that every one of its scenarios is there, under
+    /// its name.
+    #[arg(long, value_name = "CSV")]
+    pub scenarios: Option<PathBuf>,
+}
+
+/// `orchestrator montecarlo`.
+#[derive(Debug, Clone, Args)]
+pub struct MonteCarloArgs {
+    /// Number of scenarios.
+    #[arg(long, default_value_t = 200)]
+    pub n: usize,
+    /// Seed of the random generator (ChaCha8): the same seed gives the same table.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Each factor is its value in the original scenario × U(1 − spread, 1 + spread).
+    #[arg(long, default_value_t = 0.5)]
+    pub spread: f64,
+    /// The controller's `learning` in every scenario.
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set, value_name = "BOOL")]
+    pub learning: bool,
+    /// Name of the controller component.
+    #[arg(long, default_value = "controller")]
+    pub controller: String,
+    /// Where to write the table [default: standard output].
+    #[arg(long, short = 'o', value_name = "FILE")]
+    pub out: Option<PathBuf>,
+}
+
 /// A mistake in the command-line arguments (exit code 2).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct UsageError(pub String);
@@ -208,6 +300,11 @@ pub fn exit_code(e: &anyhow::Error) -> u8 {
         }
         if let Some(l) = cause.downcast_ref::<LoadError>()
             && l.is_usage()
+        {
+            return 2;
+        }
+        if let Some(s) = cause.downcast_ref::<SweepError>()
+            && s.is_usage()
         {
             return 2;
         }
@@ -247,6 +344,9 @@ pub fn execute(cli: &Cli) -> Result<()> {
             }
             Ok(())
         }
+        Command::Sweep(a) => sweep(a).map(|_| ()),
+        Command::Merge(a) => merge(a).map(|_| ()),
+        Command::Montecarlo(a) => montecarlo(a),
     }
 }
 
@@ -339,12 +439,17 @@ pub struct RunReport {
     pub output: PathBuf,
     /// Steps taken.
     pub steps: u64,
-    /// Wall time.
+    /// Wall time of initialization and stepping.
     pub wall_time: Duration,
+    /// Wall time of the stepping loop alone.
+    pub loop_time: Duration,
+    /// Wall time of the whole command (loading the system included).
+    pub total_time: Duration,
 }
 
 /// `orchestrator run`.
 pub fn run(a: &RunArgs) -> Result<RunReport> {
+    let started = Instant::now();
     let overrides = parse_params(&a.experiment.params)?;
     let scenario = Scenario::load(&a.path)?;
     let exp = scenario.experiment(&settings(&a.experiment))?;
@@ -364,6 +469,16 @@ pub fn run(a: &RunArgs) -> Result<RunReport> {
     let result = master.run(&exp, &mut [&mut csv, &mut progress]);
     match result {
         Ok(summary) => {
+            let total_time = started.elapsed();
+            let loop_s = summary.loop_time.as_secs_f64();
+            log::info!(
+                "simulated {} steps in {loop_s:.4} s ({:.3} µs/step); initialization {:.4} s, \
+                 whole command {:.4} s",
+                summary.steps,
+                loop_s * 1e6 / summary.steps.max(1) as f64,
+                (summary.wall_time - summary.loop_time).as_secs_f64(),
+                total_time.as_secs_f64()
+            );
             println!(
                 "{}: {} steps in {:.3} s → {}",
                 a.path.display(),
@@ -371,10 +486,23 @@ pub fn run(a: &RunArgs) -> Result<RunReport> {
                 summary.wall_time.as_secs_f64(),
                 a.output.display()
             );
+            if let Some(path) = &a.timing_json {
+                let json = serde_json::json!({
+                    "steps": summary.steps,
+                    "loop_s": loop_s,
+                    "init_s": (summary.wall_time - summary.loop_time).as_secs_f64(),
+                    "total_s": total_time.as_secs_f64(),
+                    "us_per_step": loop_s * 1e6 / summary.steps.max(1) as f64,
+                });
+                std::fs::write(path, serde_json::to_string_pretty(&json)? + "\n")
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+            }
             Ok(RunReport {
                 output: a.output.clone(),
                 steps: summary.steps,
                 wall_time: summary.wall_time,
+                loop_time: summary.loop_time,
+                total_time,
             })
         }
         Err(e) => Err(anyhow::Error::new(e).context(format!(
@@ -635,33 +763,14 @@ fn all_mismatches(path: &Path) -> Result<Vec<String>> {
 }
 
 /// The value `component.variable` will have at initialization: the last override, else the
-/// last binding, else the declared start value.
+/// last binding, else the declared start value (see [`Scenario::effective_value`]).
 pub fn effective_value(
     scenario: &Scenario,
     overrides: &[ParamOverride],
     component: &str,
     variable: &str,
 ) -> Option<Value> {
-    let label = format!("{component}.{variable}");
-    for p in overrides.iter().rev() {
-        if p.name == label
-            && let Ok((_, _, v)) = scenario.resolve_param(p)
-        {
-            return Some(v);
-        }
-    }
-    let c = scenario.component(component)?;
-    if let Some(b) = c.bindings.iter().rev().find(|b| b.name == variable) {
-        return Some(b.value.clone());
-    }
-    c.info.variable(variable)?.start.clone()
-}
-
-fn real(v: Option<Value>, default: f64) -> f64 {
-    match v {
-        Some(Value::Real(x)) => x,
-        _ => default,
-    }
+    scenario.effective_value(overrides, component, variable)
 }
 
 /// One run of `compare`.
@@ -720,19 +829,7 @@ pub fn compare(a: &CompareArgs) -> Result<CompareReport> {
             value: on.to_string(),
         }];
         overrides.extend(user.iter().cloned());
-        let param = |name: &str, default: f64| {
-            real(
-                effective_value(&scenario, &overrides, &a.controller, name),
-                default,
-            )
-        };
-        let spec = MetricsSpec {
-            plant: a.plant.clone(),
-            controller: a.controller.clone(),
-            u_max: param("u_max", 50.0),
-            kb: [param("kb[1]", 0.5), param("kb[2]", 1.6)],
-            last_window: 5.0,
-        };
+        let spec = MetricsSpec::for_scenario(&scenario, &overrides, &a.plant, &a.controller);
         let mut master =
             scenario.build(a.experiment.algorithm.into(), &overrides, debug_logging())?;
         let csv_path = a.out.join(format!("{label}.csv"));
@@ -856,4 +953,157 @@ fn fmt_num(x: f64) -> String {
     } else {
         format!("{x:.6e}")
     }
+}
+
+/// What `sweep` did.
+#[derive(Debug, Clone)]
+pub struct SweepReport {
+    /// The summary written.
+    pub summary: PathBuf,
+    /// The scenarios run (this shard's), in table order.
+    pub outcomes: Vec<Outcome>,
+    /// Wall time of the whole command.
+    pub wall_time: Duration,
+}
+
+/// `orchestrator sweep`: fails (exit code 1) after writing the summary if a scenario failed.
+pub fn sweep(a: &SweepArgs) -> Result<SweepReport> {
+    let started = Instant::now();
+    let shard = a
+        .shard
+        .as_deref()
+        .map(|s| {
+            s.parse::<Shard>()
+                .map_err(|m| UsageError(format!("--shard {m}")))
+        })
+        .transpose()?;
+    let jobs = match a.jobs {
+        Some(0) => return Err(UsageError("--jobs must be at least 1".into()).into()),
+        Some(n) => n,
+        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+    };
+    let overrides = parse_params(&a.experiment.params)?;
+    let table = sweep::ScenarioTable::read(&a.scenarios)?;
+    let scenario = Scenario::load(&a.system)?;
+    let exp = scenario.experiment(&settings(&a.experiment))?;
+    let every = output_every(a.experiment.output_interval, exp.step)?;
+    let summary = a.out.join(match shard {
+        Some(s) => s.summary_file(),
+        None => sweep::SUMMARY_FILE.to_owned(),
+    });
+    if a.keep_results
+        && let Some(row) = table
+            .scenarios
+            .iter()
+            .find(|r| a.out.join(format!("{}.csv", r.name)) == summary)
+    {
+        return Err(UsageError(format!(
+            "scenario {:?} (line {}) would overwrite the summary with its results; rename it",
+            row.name, row.line
+        ))
+        .into());
+    }
+    let opts = SweepOptions {
+        algorithm: a.experiment.algorithm.into(),
+        experiment: exp,
+        overrides,
+        jobs,
+        shard,
+        keep_results: a.keep_results.then(|| (a.out.clone(), every)),
+        plant: a.plant.clone(),
+        controller: a.controller.clone(),
+        debug_logging: debug_logging(),
+        progress: progress_enabled(),
+    };
+    let selected = table
+        .scenarios
+        .iter()
+        .filter(|r| shard.is_none_or(|s| s.contains(r.index)))
+        .count();
+    log::info!(
+        "{}: {selected} of {} scenarios{} on {} worker(s), t = {} … {} s, h = {} s",
+        a.scenarios.display(),
+        table.scenarios.len(),
+        shard.map_or(String::new(), |s| format!(" (shard {s})")),
+        jobs.min(selected).max(1),
+        exp.start,
+        exp.stop,
+        exp.step
+    );
+    let run_started = Instant::now();
+    let outcomes = sweep::run_sweep(&scenario, &table, &opts)?;
+    let run_time = run_started.elapsed();
+    sweep::write_summary(&summary, &table.columns, &outcomes)?;
+    let failed = outcomes.iter().filter(|o| o.result.is_err()).count();
+    println!(
+        "{}: {} scenario(s){} in {:.2} s ({:.2} runs/s on {} worker(s)): {} ok, {failed} failed \
+         → {}",
+        a.scenarios.display(),
+        outcomes.len(),
+        shard.map_or(String::new(), |s| format!(" of shard {s}")),
+        run_time.as_secs_f64(),
+        outcomes.len() as f64 / run_time.as_secs_f64().max(1e-9),
+        jobs.min(outcomes.len()).max(1),
+        outcomes.len() - failed,
+        summary.display()
+    );
+    if failed > 0 {
+        for o in outcomes.iter().filter(|o| o.result.is_err()).take(5) {
+            if let Err(e) = &o.result {
+                eprintln!("failed: {} ({}): {e}", o.index, o.name);
+            }
+        }
+        bail!(
+            "{failed} of {} scenario(s) failed (errors in {})",
+            outcomes.len(),
+            summary.display()
+        );
+    }
+    Ok(SweepReport {
+        summary,
+        outcomes,
+        wall_time: started.elapsed(),
+    })
+}
+
+/// `orchestrator merge`.
+pub fn merge(a: &MergeArgs) -> Result<sweep::MergeReport> {
+    let expected = a
+        .scenarios
+        .as_deref()
+        .map(sweep::ScenarioTable::read)
+        .transpose()?;
+    let r = sweep::merge(&a.summaries, &a.out, expected.as_ref())?;
+    println!(
+        "merged {} summaries: {} scenario(s), {} failed → {}",
+        a.summaries.len(),
+        r.scenarios,
+        r.failed,
+        a.out.display()
+    );
+    Ok(r)
+}
+
+/// `orchestrator montecarlo`.
+pub fn montecarlo(a: &MonteCarloArgs) -> Result<()> {
+    let text = sweep::montecarlo_table(&sweep::MonteCarlo {
+        n: a.n,
+        seed: a.seed,
+        spread: a.spread,
+        learning: a.learning,
+        controller: a.controller.clone(),
+    })?;
+    match &a.out {
+        Some(path) => {
+            if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("cannot create {}", dir.display()))?;
+            }
+            std::fs::write(path, text)
+                .with_context(|| format!("cannot write {}", path.display()))?;
+            println!("wrote {} scenarios to {}", a.n, path.display());
+        }
+        None => print!("{text}"),
+    }
+    Ok(())
 }

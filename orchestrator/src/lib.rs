@@ -14,7 +14,8 @@
 //! | [`system`] | from a file (`.ssp`, `.ssd`, `.fmu`) to a [`Master`](algorithm::Master): FMUs opened, bindings and `--param` overrides applied, experiment settled |
 //! | [`metrics`] | DESIGN §6 metrics from full-resolution results |
 //! | [`plots`] | PNG plots of a learning on/off comparison |
-//! | [`cli`] | the subcommands `run`, `info`, `validate`, `compare`, `pack-ssp` |
+//! | [`sweep`] | many scenarios from a CSV table, in parallel (rayon; one instance set per worker, reset between scenarios), one metrics row each; shards for cluster job arrays and their merge; the Monte Carlo table generator |
+//! | [`cli`] | the subcommands `run`, `info`, `validate`, `compare`, `pack-ssp`, `sweep`, `merge`, `montecarlo` |
 //!
 //! Data flows one way: a [`Scenario`](system::Scenario) builds a `Master`; the master steps the
 //! slaves and hands rows to observers; metrics and plots are computed from the recorded series,
@@ -55,4 +56,5 @@ pub mod plots;
 pub mod results;
 pub mod slave;
 pub mod ssp;
+pub mod sweep;
 pub mod system;

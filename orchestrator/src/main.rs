@@ -3,7 +3,7 @@
 use std::process::ExitCode;
 
 use clap::Parser;
-use orchestrator::cli::{Cli, execute, exit_code};
+use orchestrator::cli::{Cli, Command, execute, exit_code};
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
@@ -17,11 +17,14 @@ fn main() -> ExitCode {
             _ => log::LevelFilter::Trace,
         }
     };
-    env_logger::Builder::new()
-        .filter_level(level)
-        .parse_env("RUST_LOG")
-        .format_timestamp(None)
-        .init();
+    let mut logger = env_logger::Builder::new();
+    logger.filter_level(level);
+    // A sweep runs hundreds of scenarios: the FMUs' warnings (e.g. the controller's barrier
+    // warnings) would drown the output; show them with -v. Errors are in the summary.
+    if matches!(cli.command, Command::Sweep(_)) && cli.verbose == 0 && !cli.quiet {
+        logger.filter_module("fmu", log::LevelFilter::Error);
+    }
+    logger.parse_env("RUST_LOG").format_timestamp(None).init();
     match execute(&cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) if is_broken_pipe(&e) => ExitCode::SUCCESS, // e.g. `orchestrator info x.fmu | head`

@@ -15,6 +15,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::algorithm::whole_steps;
 use crate::results::TimeSeries;
+use crate::slave::Value;
+use crate::system::{ParamOverride, Scenario};
 
 /// Where the signals are and the controller constants the metrics need.
 #[derive(Debug, Clone, PartialEq)]
@@ -41,6 +43,34 @@ impl Default for MetricsSpec {
             u_max: 50.0,
             kb: [0.5, 1.6],
             last_window: 5.0,
+        }
+    }
+}
+
+impl MetricsSpec {
+    /// The spec for the helicopter system `scenario` run with `overrides`: components `plant`
+    /// and `controller`, and the controller's `u_max`, `kb[1]`, `kb[2]` as they will be at
+    /// initialization (override, else binding, else start value; the defaults above if the
+    /// controller has no such Real variable).
+    pub fn for_scenario(
+        scenario: &Scenario,
+        overrides: &[ParamOverride],
+        plant: &str,
+        controller: &str,
+    ) -> MetricsSpec {
+        let param = |name: &str, default: f64| match scenario
+            .effective_value(overrides, controller, name)
+        {
+            Some(Value::Real(x)) => x,
+            _ => default,
+        };
+        let d = MetricsSpec::default();
+        MetricsSpec {
+            plant: plant.to_owned(),
+            controller: controller.to_owned(),
+            u_max: param("u_max", d.u_max),
+            kb: [param("kb[1]", d.kb[0]), param("kb[2]", d.kb[1])],
+            last_window: d.last_window,
         }
     }
 }
@@ -130,6 +160,52 @@ impl Metrics {
             ("final_J_hat", self.final_j_hat),
             ("final_phi", self.final_phi),
         ]
+    }
+}
+
+impl Metrics {
+    /// Names of [`columns`](Self::columns), in order (the metric columns of a sweep's summary).
+    pub const COLUMNS: [&'static str; 27] = [
+        "n_steps",
+        "dt",
+        "T",
+        "rms_err_theta_deg",
+        "rms_err_psi_deg",
+        "max_abs_err_theta_deg",
+        "max_abs_err_psi_deg",
+        "rms_err_theta_deg_last5s",
+        "rms_err_psi_deg_last5s",
+        "max_abs_err_theta_deg_last5s",
+        "max_abs_err_psi_deg_last5s",
+        "rms_Vp",
+        "rms_Vy",
+        "max_abs_Vp",
+        "max_abs_Vy",
+        "frac_steps_u_saturated",
+        "frac_steps_constraint_violated",
+        "mean_residual_norm_last5s",
+        "mean_residual_norm_all",
+        "final_J_hat",
+        "final_phi",
+        "final_theta",
+        "final_psi",
+        "final_dtheta",
+        "final_dpsi",
+        "final_fhat_theta",
+        "final_fhat_psi",
+    ];
+
+    /// Every metric of DESIGN §6 as `(name, value)`, named as in [`COLUMNS`](Self::COLUMNS):
+    /// `n_steps`, `dt`, `T`, then [`rows`](Self::rows), then the final state (`final_theta`,
+    /// `final_psi`, `final_dtheta`, `final_dpsi`: the elements of `final_state_at_T`) and the
+    /// final f̂ (`final_fhat_theta`, `final_fhat_psi`: of `final_f_hat`). No timing.
+    pub fn columns(&self) -> Vec<(&'static str, f64)> {
+        let mut values = vec![self.n_steps as f64, self.dt, self.t];
+        values.extend(self.rows().into_iter().map(|(_, v)| v));
+        values.extend(self.final_state_at_t);
+        values.extend(self.final_f_hat);
+        debug_assert_eq!(values.len(), Self::COLUMNS.len());
+        Self::COLUMNS.into_iter().zip(values).collect()
     }
 }
 

@@ -364,9 +364,27 @@ impl Scenario {
             given: p.given.clone(),
             message,
         };
+        let (i, var) = self.resolve_settable(&p.name).map_err(err)?;
+        let v = self.components[i].info.variable(&var).expect("resolved");
+        let value = Value::parse(v.base_type, &p.value).map_err(|m| {
+            err(format!(
+                "{}.{} is {}: {m}",
+                self.components[i].name,
+                var,
+                base_type_name(v.base_type)
+            ))
+        })?;
+        Ok((i, var, value))
+    }
+
+    /// Resolve `component.variable` (or just `variable` when the system has one component) to a
+    /// variable the master may set before initialization: returns (component index, variable
+    /// name), or a message that names the problem (unknown component or variable, with the
+    /// closest name; a variable computed by the FMU).
+    pub fn resolve_settable(&self, name: &str) -> Result<(usize, String), String> {
         let mut target = None;
         for (i, c) in self.components.iter().enumerate() {
-            if let Some(var) = p.name.strip_prefix(&format!("{}.", c.name))
+            if let Some(var) = name.strip_prefix(&format!("{}.", c.name))
                 && c.info.variable(var).is_some()
             {
                 target = Some((i, var.to_owned()));
@@ -375,13 +393,13 @@ impl Scenario {
         }
         if target.is_none()
             && self.components.len() == 1
-            && self.components[0].info.variable(&p.name).is_some()
+            && self.components[0].info.variable(name).is_some()
         {
-            target = Some((0, p.name.clone()));
+            target = Some((0, name.to_owned()));
         }
         let Some((i, var)) = target else {
             let names: Vec<&str> = self.components.iter().map(|c| c.name.as_str()).collect();
-            let hint = match p.name.split_once('.') {
+            return Err(match name.split_once('.') {
                 Some((comp, var)) => match self.component(comp) {
                     Some(c) => format!(
                         "component {comp:?} (model {}) has no variable {var:?}{}",
@@ -394,31 +412,45 @@ impl Scenario {
                     ),
                 },
                 None => format!(
-                    "unknown variable {:?}: write component.variable (components: {})",
-                    p.name,
+                    "unknown variable {name:?}: write component.variable (components: {})",
                     names.join(", ")
                 ),
-            };
-            return Err(err(hint));
+            });
         };
         let v = self.components[i].info.variable(&var).expect("found above");
-        let value = Value::parse(v.base_type, &p.value).map_err(|m| {
-            err(format!(
-                "{}.{} is {}: {m}",
-                self.components[i].name,
-                var,
-                base_type_name(v.base_type)
-            ))
-        })?;
         if !v.settable_before_init() {
-            return Err(err(format!(
+            return Err(format!(
                 "{}.{} is a {} computed by the FMU and cannot be set",
                 self.components[i].name,
                 var,
                 crate::slave::causality_name(v.causality)
-            )));
+            ));
         }
-        Ok((i, var, value))
+        Ok((i, var))
+    }
+
+    /// The value `component.variable` will have at initialization with `overrides`: the last
+    /// override that names it (and parses), else the system file's last binding, else the
+    /// FMU's declared start value.
+    pub fn effective_value(
+        &self,
+        overrides: &[ParamOverride],
+        component: &str,
+        variable: &str,
+    ) -> Option<Value> {
+        let label = format!("{component}.{variable}");
+        for p in overrides.iter().rev() {
+            if p.name == label
+                && let Ok((_, _, v)) = self.resolve_param(p)
+            {
+                return Some(v);
+            }
+        }
+        let c = self.component(component)?;
+        if let Some(b) = c.bindings.iter().rev().find(|b| b.name == variable) {
+            return Some(b.value.clone());
+        }
+        c.info.variable(variable)?.start.clone()
     }
 
     /// The experiment: `settings` where given, else the system file's, else the first FMU
