@@ -424,3 +424,50 @@ fn integer_and_boolean_connections_are_exchanged() {
     let ts = run_series(b, Algorithm::GaussSeidel, &experiment(0.2, 0.1));
     assert_eq!(ts.row(0), [7.0, 1.0, 7.0]);
 }
+
+/// A master runs once; after `reset` (fmi2Reset on every slave) it runs again from the start
+/// values, and `set_start` values apply to the next run only.
+#[test]
+fn reset_runs_again_with_per_run_start_values() {
+    let log = new_log();
+    let mut b = loop_system(&log);
+    b.set_start("ctrl", "gain", Value::Real(1.0)).unwrap();
+    let mut master = b.build(Algorithm::GaussSeidel).unwrap();
+    let exp = experiment(0.3, 0.1);
+    let run = |master: &mut orchestrator::algorithm::Master| {
+        let mut ts = TimeSeries::new();
+        master.run(&exp, &mut [&mut ts]).unwrap();
+        ts
+    };
+    let first = run(&mut master);
+    assert!(master.has_run());
+    assert!(matches!(
+        master.run(&exp, &mut []).unwrap_err(),
+        MasterError::AlreadyRun
+    ));
+    master.reset().unwrap();
+    assert!(!master.has_run());
+    assert!(log.borrow().iter().any(|c| c == "plant:fmi2Reset"));
+    assert_eq!(run(&mut master), first, "a reset run repeats the first");
+    // A per-run value wins over the builder's, for one run.
+    master.reset().unwrap();
+    master.set_start("ctrl", "gain", Value::Real(3.0)).unwrap();
+    master.set_start("ctrl", "gain", Value::Real(4.0)).unwrap();
+    let faster = run(&mut master);
+    let x = |ts: &TimeSeries| ts.column("plant.x").unwrap();
+    // x_{k+1} = x_k (1 − gain·h): gain 4 (the last set_start), not 1.
+    assert!((x(&faster)[1] - 0.6).abs() < 1e-12, "{:?}", x(&faster));
+    assert!((x(&first)[1] - 0.9).abs() < 1e-12, "{:?}", x(&first));
+    master.reset().unwrap();
+    assert_eq!(run(&mut master), first, "reset drops the per-run value");
+    // Per-run values are checked like the builder's.
+    master.reset().unwrap();
+    let e = master
+        .set_start("ctrl", "gain", Value::Integer(1))
+        .unwrap_err();
+    assert!(e.to_string().contains("ctrl.gain"), "{e}");
+    let e = master.set_start("ctrl", "u", Value::Real(1.0)).unwrap_err();
+    assert!(e.to_string().contains("computed by the FMU"), "{e}");
+    let e = master.set_start("nope", "u", Value::Real(1.0)).unwrap_err();
+    assert!(matches!(e, MasterError::UnknownComponent { .. }), "{e}");
+}

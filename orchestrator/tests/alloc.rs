@@ -1,0 +1,85 @@
+//! The stepping loop makes no heap allocation per step (DESIGN §5, issue 5 "fast master"): a
+//! counting global allocator sees the same number of allocations for a short and a four times
+//! longer run of the real helicopter system, for both algorithms, with the in-memory series and
+//! the CSV writer as observers. (The FMUs' own allocations go through their own allocators and
+//! are not counted: what is measured is the master, the importer and the observers.)
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+use orchestrator::algorithm::{Algorithm, Experiment};
+use orchestrator::results::{CsvWriter, TimeSeries};
+use orchestrator::system::Scenario;
+
+struct Counting;
+
+static COUNTING: AtomicBool = AtomicBool::new(false);
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: forwards to the system allocator; only counts.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.alloc(layout) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if COUNTING.load(Ordering::Relaxed) {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Allocations made by one run of `stop` seconds (h = 1 ms).
+fn allocations(scenario: &Scenario, algorithm: Algorithm, stop: f64) -> usize {
+    let mut master = scenario.build(algorithm, &[], false).unwrap();
+    let exp = Experiment {
+        start: 0.0,
+        stop,
+        step: 1e-3,
+        tolerance: None,
+    };
+    let mut series = TimeSeries::new();
+    let mut csv = CsvWriter::new(std::io::sink(), 1);
+    ALLOCATIONS.store(0, Ordering::SeqCst);
+    COUNTING.store(true, Ordering::SeqCst);
+    let r = master.run(&exp, &mut [&mut series, &mut csv]);
+    COUNTING.store(false, Ordering::SeqCst);
+    r.unwrap();
+    assert_eq!(series.len() as f64, stop * 1e3 + 1.0);
+    ALLOCATIONS.load(Ordering::SeqCst)
+}
+
+#[test]
+fn a_step_allocates_nothing() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    for name in ["HelicopterPlant", "LearningController"] {
+        let p = root.join("target/fmu").join(format!("{name}.fmu"));
+        assert!(
+            p.is_file(),
+            "{} is missing: build the FMUs first with `cargo xtask fmu`",
+            p.display()
+        );
+    }
+    let scenario = Scenario::load(&root.join("systems/helicopter.ssd")).unwrap();
+    for algorithm in [Algorithm::GaussSeidel, Algorithm::Jacobi] {
+        let short = allocations(&scenario, algorithm, 0.5);
+        let long = allocations(&scenario, algorithm, 2.0);
+        assert_eq!(
+            short, long,
+            "{algorithm}: {short} allocations in 500 steps, {long} in 2000: the loop allocates"
+        );
+        eprintln!("{algorithm}: {short} allocations per run, none per step");
+    }
+}
