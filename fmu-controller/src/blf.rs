@@ -221,6 +221,124 @@ impl BlfControl {
         u_max: f64,
         u: &mut DVector<f64>,
     ) -> Result<(), SingularAllocation> {
+        let two = |v: &DVector<f64>| v.len() == 2;
+        if gc.shape() == (2, 2)
+            && [z1, z2, alpha_dot, fc, fhat, k2, kb].into_iter().all(two)
+            && self.blf.len() == 2
+            && two(u)
+        {
+            return self.control_2x2(z1, z2, alpha_dot, fc, fhat, gc, k2, kb, omega, u_max, u);
+        }
+        self.control_generic(z1, z2, alpha_dot, fc, fhat, gc, k2, kb, omega, u_max, u)
+    }
+
+    /// [`control`](Self::control) for `n = m = 2` (the helicopter) on scalars: the operations
+    /// of the general path ([`blf_term`], the `fma_chain` products, [`lu_solve_in_place`]
+    /// unrolled for 2×2) in the same order, so the same bits and the same workspace (tested).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn control_2x2(
+        &mut self,
+        z1: &DVector<f64>,
+        z2: &DVector<f64>,
+        alpha_dot: &DVector<f64>,
+        fc: &DVector<f64>,
+        fhat: &DVector<f64>,
+        gc: &DMatrix<f64>,
+        k2: &DVector<f64>,
+        kb: &DVector<f64>,
+        omega: f64,
+        u_max: f64,
+        u: &mut DVector<f64>,
+    ) -> Result<(), SingularAllocation> {
+        let g = gc.as_slice(); // column-major: g[0] = G00, g[1] = G10, g[2] = G01, g[3] = G11
+        let (g00, g10, g01, g11) = (g[0], g[1], g[2], g[3]);
+        let blf: [f64; 2] = std::array::from_fn(|i| {
+            let k = kb[i];
+            let z = z1[i].max(-BLF_CLIP * k).min(BLF_CLIP * k);
+            z / (k * k - z * z)
+        });
+        self.blf.copy_from_slice(&blf);
+        // P = Gc·Gcᵀ + ω·I, entries as fma_chain(2, ·).
+        let mut a00 = g01.mul_add(g01, g00 * g00) + omega;
+        let mut a01 = g01.mul_add(g11, g00 * g10);
+        let mut a10 = g11.mul_add(g01, g10 * g00);
+        let mut a11 = g11.mul_add(g11, g10 * g10) + omega;
+        let mut b: [f64; 2] = std::array::from_fn(|i| {
+            let f = fc[i] + fhat[i];
+            ((-blf[i] - k2[i] * z2[i]) - f) + alpha_dot[i]
+        });
+        // lu_solve_in_place for n = 2: column 0.
+        let p0 = usize::from(a10.abs() > a00.abs());
+        let pivot = if p0 == 1 { a10 } else { a00 };
+        let store = |law: &mut Self, a: [f64; 4], piv: [usize; 2], b: [f64; 2]| {
+            law.p.copy_from_slice(&a); // column-major [a00, a10, a01, a11]
+            law.piv.copy_from_slice(&piv);
+            law.rhs.copy_from_slice(&b);
+        };
+        if pivot == 0.0 || !pivot.is_finite() {
+            store(self, [a00, a10, a01, a11], [p0, 0], b);
+            return Err(SingularAllocation { column: 0, pivot });
+        }
+        if p0 == 1 {
+            std::mem::swap(&mut a00, &mut a10);
+        }
+        if pivot.abs() >= f64::MIN_POSITIVE {
+            a10 *= 1.0 / pivot;
+        } else {
+            a10 /= pivot;
+        }
+        // Column 1: the interchange, the update, the pivot.
+        if p0 == 1 {
+            std::mem::swap(&mut a01, &mut a11);
+        }
+        a11 -= a10 * a01;
+        if a11 == 0.0 || !a11.is_finite() {
+            store(self, [a00, a10, a01, a11], [p0, 1], b);
+            return Err(SingularAllocation {
+                column: 1,
+                pivot: a11,
+            });
+        }
+        // b: interchange, L·y = b, U·x = y.
+        if p0 == 1 {
+            b.swap(0, 1);
+        }
+        b[1] = (-b[0]).mul_add(a10, b[1]);
+        b[1] /= a11;
+        b[0] = (-b[1]).mul_add(a01, b[0]);
+        b[0] /= a00;
+        store(self, [a00, a10, a01, a11], [p0, 1], b);
+        for (column, &x) in b.iter().enumerate() {
+            if !x.is_finite() {
+                return Err(SingularAllocation { column, pivot: x });
+            }
+        }
+        // u = clip(Gcᵀ·x, ±u_max), entries as fma_chain(2, ·).
+        let u0 = g10.mul_add(b[1], g00 * b[0]);
+        let u1 = g11.mul_add(b[1], g01 * b[0]);
+        u[0] = u0.max(-u_max).min(u_max);
+        u[1] = u1.max(-u_max).min(u_max);
+        Ok(())
+    }
+
+    /// [`control`](Self::control) for any `n`, `m`.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn control_generic(
+        &mut self,
+        z1: &DVector<f64>,
+        z2: &DVector<f64>,
+        alpha_dot: &DVector<f64>,
+        fc: &DVector<f64>,
+        fhat: &DVector<f64>,
+        gc: &DMatrix<f64>,
+        k2: &DVector<f64>,
+        kb: &DVector<f64>,
+        omega: f64,
+        u_max: f64,
+        u: &mut DVector<f64>,
+    ) -> Result<(), SingularAllocation> {
         let n = gc.nrows();
         let m = gc.ncols();
         blf_term(z1, kb, &mut self.blf);
@@ -345,6 +463,52 @@ mod tests {
         )
         .unwrap();
         assert_eq!(u.as_slice(), &[0.0, 0.0]);
+    }
+
+    /// The 2×2 path equals the general one bit for bit: voltages, errors and workspace, over
+    /// random well- and ill-conditioned allocations (both pivot orders, zero and tiny pivots).
+    #[test]
+    fn two_by_two_path_equals_the_general_one() {
+        let mut s: u64 = 0x9e37_79b9_7f4a_7c15;
+        let mut u01 = move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let (mut fast, mut general) = (BlfControl::new(2), BlfControl::new(2));
+        for k in 0..100_000 {
+            let scale = [1.0, 1e-3, 1e3, 1e-160, 0.0][k % 5];
+            let mut gc = DMatrix::from_fn(2, 2, |_, _| u01() * scale);
+            if k % 7 == 0 {
+                let c = u01();
+                gc[(1, 0)] = c * gc[(0, 0)];
+                gc[(1, 1)] = c * gc[(0, 1)];
+            }
+            let omega = [0.01, 0.0, 1e-300][k % 3];
+            let r = |f: &mut dyn FnMut() -> f64, a: f64| v(&[a * f(), a * f()]);
+            let (z1, z2, ad) = (r(&mut u01, 0.6), r(&mut u01, 3.0), r(&mut u01, 50.0));
+            let (fc, fhat) = (r(&mut u01, 10.0), r(&mut u01, 20.0));
+            let (k2, kb) = (v(&[2.0, 1.5]), v(&[0.5, 1.6]));
+            let (mut ua, mut ub) = (DVector::zeros(2), DVector::zeros(2));
+            let a = fast.control(
+                &z1, &z2, &ad, &fc, &fhat, &gc, &k2, &kb, omega, 50.0, &mut ua,
+            );
+            let b = general.control_generic(
+                &z1, &z2, &ad, &fc, &fhat, &gc, &k2, &kb, omega, 50.0, &mut ub,
+            );
+            match (a, b) {
+                (Ok(()), Ok(())) => {
+                    assert_eq!(ua.map(f64::to_bits), ub.map(f64::to_bits), "k = {k}");
+                    assert_eq!(fast, general, "k = {k}");
+                }
+                (Err(ea), Err(eb)) => {
+                    assert_eq!(ea.column, eb.column, "k = {k}");
+                    assert_eq!(ea.pivot.to_bits(), eb.pivot.to_bits(), "k = {k}");
+                }
+                (a, b) => panic!("k = {k}: {a:?} vs {b:?}"),
+            }
+        }
     }
 
     #[test]

@@ -719,10 +719,16 @@ impl<M: ControlAffine> LearningController<M> {
     }
 }
 
-/// Whether every entry of `v` is finite (branch-free, so it vectorises).
+/// Whether every entry of `v` is finite. Branch-free integer form, so it vectorises: with the
+/// sign cleared, adding one to the exponent field carries into bit 63 exactly when the exponent
+/// is all ones (±∞, NaN).
 #[inline(always)]
 fn all_finite(v: &[f64]) -> bool {
-    v.iter().fold(true, |ok, x| ok & x.is_finite())
+    const ABS: u64 = !(1 << 63);
+    let carry = v
+        .iter()
+        .fold(0u64, |acc, x| acc | ((x.to_bits() & ABS) + (1 << 52)));
+    carry >> 63 == 0
 }
 
 /// Whether a tentative result is usable: outputs, `Ĵ`, `φ`, `‖e‖` and the weights finite.
@@ -1123,6 +1129,30 @@ mod tests {
                 assert_eq!(a.state(), b.state(), "n = {n}, k = {k}");
             }
         }
+    }
+
+    #[test]
+    fn all_finite_detects_every_non_finite() {
+        let specials = [f64::INFINITY, f64::NEG_INFINITY, f64::NAN, -f64::NAN];
+        let finite = [
+            0.0,
+            -0.0,
+            1.0,
+            -f64::MAX,
+            f64::MAX,
+            5e-324,
+            f64::MIN_POSITIVE,
+        ];
+        assert!(all_finite(&finite));
+        assert!(all_finite(&[]));
+        for bad in specials {
+            for i in 0..finite.len() {
+                let mut v = finite.to_vec();
+                v[i] = bad;
+                assert!(!all_finite(&v), "{v:?}");
+            }
+        }
+        assert!(!all_finite(&[f64::from_bits(0x7ff0_0000_0000_0001)]));
     }
 
     #[test]

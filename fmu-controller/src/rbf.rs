@@ -96,16 +96,34 @@ pub(crate) unsafe fn rbf_basis_avx2(
     unsafe {
         let b2v = _mm256_set1_pd(b2);
         let sign = _mm256_set1_pd(-0.0);
-        while i + 4 <= nrows {
-            let mut sq = _mm256_setzero_pd();
-            for (j, &zj) in z.iter().enumerate() {
-                let cj = _mm256_loadu_pd(c.as_ptr().add(j * nrows + i));
-                let d = _mm256_sub_pd(_mm256_set1_pd(zj), cj);
-                sq = _mm256_add_pd(sq, _mm256_mul_pd(d, d));
-            }
+        let finish = |sq: __m256d, out: *mut f64| {
             let arg = _mm256_div_pd(_mm256_xor_pd(sq, sign), b2v);
-            _mm256_storeu_pd(h.as_mut_ptr().add(i), crate::exp::avx2::exp4(arg));
-            i += 4;
+            _mm256_storeu_pd(out, crate::exp::avx2::exp4(arg));
+        };
+        if let &[z0, z1, z2, z3] = z {
+            // The helicopter's state dimension: coordinates broadcast once, the sum unrolled.
+            let zv = [z0, z1, z2, z3].map(|zj| _mm256_set1_pd(zj));
+            let cp = c.as_ptr();
+            while i + 4 <= nrows {
+                let mut sq = _mm256_setzero_pd();
+                for (j, &zj) in zv.iter().enumerate() {
+                    let d = _mm256_sub_pd(zj, _mm256_loadu_pd(cp.add(j * nrows + i)));
+                    sq = _mm256_add_pd(sq, _mm256_mul_pd(d, d));
+                }
+                finish(sq, h.as_mut_ptr().add(i));
+                i += 4;
+            }
+        } else {
+            while i + 4 <= nrows {
+                let mut sq = _mm256_setzero_pd();
+                for (j, &zj) in z.iter().enumerate() {
+                    let cj = _mm256_loadu_pd(c.as_ptr().add(j * nrows + i));
+                    let d = _mm256_sub_pd(_mm256_set1_pd(zj), cj);
+                    sq = _mm256_add_pd(sq, _mm256_mul_pd(d, d));
+                }
+                finish(sq, h.as_mut_ptr().add(i));
+                i += 4;
+            }
         }
     }
     for (k, hk) in h.iter_mut().enumerate().skip(i) {
