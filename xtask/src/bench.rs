@@ -151,19 +151,33 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
         },
         Sample {
             name: "orchestrator, both FMUs",
-            note: "whole CLI run: unzip, load, CSV",
+            note: "loop only (--timing-json), CSV every step",
+            walls: Vec::new(),
+            steps,
+        },
+        Sample {
+            name: "orchestrator CLI, end to end",
+            note: "process: unzip, load, init, loop, CSV",
             walls: Vec::new(),
             steps,
         },
         Sample {
             name: "fmpy master loop, same FMUs",
-            note: "whole script run",
+            note: "master_loop.run(): load, init, loop",
             walls: Vec::new(),
             steps,
         },
     ];
     let csv = out_dir.join("orchestrator.csv");
-    let fmpy_csv = out_dir.join("fmpy.csv");
+    let timing = out_dir.join("orchestrator-timing.json");
+    let fmpy_timer = format!(
+        "import sys, time, json; sys.path.insert(0, {tests:?}); import master_loop; \
+         t = time.perf_counter(); master_loop.run({plant:?}, {controller:?}, stop_time={stop_time}, \
+         step=0.001, learning=True); print(json.dumps({{'wall_s': time.perf_counter() - t}}))",
+        tests = r.join("tests/python").display().to_string(),
+        plant = plant.display().to_string(),
+        controller = controller.display().to_string(),
+    );
     for _ in 0..reps {
         b1[0].walls.push(floor_wall(&floor_bin, steps)?);
         let (w, _) = timed(
@@ -178,21 +192,22 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
                     "0.001",
                 ])
                 .arg("--output")
-                .arg(&csv),
+                .arg(&csv)
+                .arg("--timing-json")
+                .arg(&timing),
         )?;
-        b1[1].walls.push(w);
-        let (w, _) = timed(
-            Command::new(&python)
-                .arg(r.join("tests/python/master_loop.py"))
-                .arg("--plant")
-                .arg(&plant)
-                .arg("--controller")
-                .arg(&controller)
-                .args(["--stop-time", &stop_time.to_string(), "--step", "0.001"])
-                .args(["--learning", "on", "--out"])
-                .arg(&fmpy_csv),
-        )?;
+        let t: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&timing)?)?;
+        b1[1]
+            .walls
+            .push(t["loop_s"].as_f64().context("timing JSON has no loop_s")?);
         b1[2].walls.push(w);
+        let out = output(Command::new(&python).args(["-c", &fmpy_timer]))?;
+        let v: serde_json::Value = serde_json::from_str(out.trim())?;
+        b1[3].walls.push(
+            v["wall_s"]
+                .as_f64()
+                .context("fmpy timer printed no wall_s")?,
+        );
     }
     // The original Python is slow (~12 s per 25 s run): one repetition, and only if numpy and
     // scipy are importable in the venv.
@@ -229,7 +244,7 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
         "\nB1: one scenario, {stop_time} s = {steps} steps of 1 ms, learning on, {reps} repetition(s)"
     );
     println!(
-        "{:<34} {:>10} {:>18} {:>10} {:>9}  what is timed",
+        "{:<32} {:>10} {:>18} {:>10} {:>9}  what is timed",
         "run", "wall [s]", "spread [s]", "µs/step", "× floor"
     );
     let mut json_b1 = Vec::new();
@@ -238,7 +253,7 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
         let (lo, hi) = spread(&s.walls);
         let us = m * 1e6 / s.steps as f64;
         println!(
-            "{:<34} {:>10.4} {:>8.4}..{:<8.4} {:>10.3} {:>9.2}  {}",
+            "{:<32} {:>10.4} {:>8.4}..{:<8.4} {:>10.3} {:>9.2}  {}",
             s.name,
             m,
             lo,

@@ -182,6 +182,12 @@ fn main() -> Result<()> {
             run(cargo().args(["test", "--manifest-path", "tests/rust-fmi/Cargo.toml"]))?;
             if !no_python {
                 python::run_tests()?;
+                // The benchmarks in quick mode, so the command cannot rot (timings are
+                // reported, never asserted).
+                bench::bench(&bench::BenchOptions {
+                    quick: true,
+                    repetitions: 1,
+                })?;
             }
         }
     }
