@@ -472,7 +472,11 @@ impl SystemBuilder {
             Algorithm::GaussSeidel => None,
             Algorithm::Jacobi => Some(Stage::new(&self, &all, &mut buffers)),
         };
-        let record = RecordPlan::new(&self, &recorded);
+        let exchange_stages: Vec<&Stage> = match &step_stages {
+            Some(j) => vec![j],
+            None => init_stages.iter().collect(),
+        };
+        let record = RecordPlan::new(&self, &recorded, &exchange_stages, step_stages.is_some());
         let columns = recorded
             .iter()
             .map(|&r| Column {
@@ -642,6 +646,10 @@ struct Stage {
     sets: Vec<Batch>,
     /// (source index, target index) into the typed buffers, per type.
     copies: Vec<(BaseType, usize, usize)>,
+    /// Each output read by this stage: its type and index into the typed buffers.
+    sources: Vec<(VarRef, BaseType, usize)>,
+    /// The inputs this stage sets.
+    targets: Vec<VarRef>,
 }
 
 impl Stage {
@@ -694,24 +702,80 @@ impl Stage {
         for (&(gb, gi), &((sb, si), ty)) in get_pos.iter().zip(&set_pos) {
             copies.push((ty, gets[gb].offset + gi, sets[sb].offset + si));
         }
-        Stage { gets, sets, copies }
+        let mut sources: Vec<(VarRef, BaseType, usize)> = get_slot
+            .iter()
+            .map(|(&r, &(b, i))| (r, gets[b].ty, gets[b].offset + i))
+            .collect();
+        sources.sort_by_key(|&(_, _, i)| i);
+        let targets = conns.iter().map(|&i| sys.connections[i].to).collect();
+        Stage {
+            gets,
+            sets,
+            copies,
+            sources,
+            targets,
+        }
     }
+}
+
+/// Where a recorded value comes from.
+#[derive(Clone, Copy)]
+enum Source {
+    /// The record plan's own get: type and index into its buffers.
+    Own(BaseType, usize),
+    /// A value the connections' exchange read at this communication point and that nothing set
+    /// since can have changed: type and index into the master's exchange buffers.
+    Exchanged(BaseType, usize),
 }
 
 /// Which variables to record and where each goes in the row.
 struct RecordPlan {
     batches: Vec<Batch>,
     buffers: Buffers,
-    /// Per column: type and index into `buffers`.
-    columns: Vec<(BaseType, usize)>,
+    /// Per column: where its value is.
+    columns: Vec<Source>,
     row: Vec<f64>,
 }
 
+/// Where the exchange of `stages` (in order; all gets of a stage before its sets) leaves the
+/// value of output `r` valid at record time, if it reads it: not when a set after the read (in
+/// that stage or a later one) goes to an input of the same component that `r` depends on
+/// directly. With `jacobi` the row is recorded between the gets and the sets.
+fn exchanged(sys: &SystemBuilder, stages: &[&Stage], jacobi: bool, r: VarRef) -> Option<Source> {
+    for (s, stage) in stages.iter().enumerate() {
+        let Some(&(_, ty, i)) = stage.sources.iter().find(|(v, _, _)| *v == r) else {
+            continue;
+        };
+        if jacobi {
+            return Some(Source::Exchanged(ty, i));
+        }
+        let deps = sys.model_info(r.component).feedthrough_inputs(r.variable);
+        let changed = stages[s..].iter().any(|st| {
+            st.targets
+                .iter()
+                .any(|t| t.component == r.component && deps.contains(&t.variable))
+        });
+        return (!changed).then_some(Source::Exchanged(ty, i));
+    }
+    None
+}
+
 impl RecordPlan {
-    fn new(sys: &SystemBuilder, recorded: &[VarRef]) -> RecordPlan {
+    /// Plan the gets of `recorded`, reusing the values the exchange already read (see
+    /// [`exchanged`]) so that no variable is read twice per communication point.
+    fn new(
+        sys: &SystemBuilder,
+        recorded: &[VarRef],
+        stages: &[&Stage],
+        jacobi: bool,
+    ) -> RecordPlan {
         let mut batches: Vec<Batch> = Vec::new();
         let mut at = Vec::new();
         for &r in recorded {
+            if let Some(src) = exchanged(sys, stages, jacobi, r) {
+                at.push(Err(src));
+                continue;
+            }
             let ty = sys.var(r).base_type;
             let b = match batches
                 .iter()
@@ -729,7 +793,7 @@ impl RecordPlan {
                 }
             };
             batches[b].vrs.push(sys.var(r).value_reference);
-            at.push((b, batches[b].vrs.len() - 1));
+            at.push(Ok((b, batches[b].vrs.len() - 1)));
         }
         let mut buffers = Buffers::default();
         for b in &mut batches {
@@ -737,7 +801,10 @@ impl RecordPlan {
         }
         let columns = at
             .iter()
-            .map(|&(b, i)| (batches[b].ty, batches[b].offset + i))
+            .map(|a| match *a {
+                Ok((b, i)) => Source::Own(batches[b].ty, batches[b].offset + i),
+                Err(src) => src,
+            })
             .collect();
         RecordPlan {
             batches,
@@ -1015,11 +1082,15 @@ impl Master {
             };
             r.map_err(fail(&self.components, b.component, time))?;
         }
-        for (slot, &(ty, i)) in plan.row.iter_mut().zip(&plan.columns) {
+        for (slot, &src) in plan.row.iter_mut().zip(&plan.columns) {
+            let (b, ty, i) = match src {
+                Source::Own(ty, i) => (&plan.buffers, ty, i),
+                Source::Exchanged(ty, i) => (&self.buffers, ty, i),
+            };
             *slot = match ty {
-                BaseType::Real => plan.buffers.real[i],
-                BaseType::Integer => plan.buffers.integer[i] as f64,
-                BaseType::Boolean => f64::from(u8::from(plan.buffers.boolean[i])),
+                BaseType::Real => b.real[i],
+                BaseType::Integer => b.integer[i] as f64,
+                BaseType::Boolean => f64::from(u8::from(b.boolean[i])),
                 BaseType::String => f64::NAN,
             };
         }

@@ -19,7 +19,7 @@ use crate::algorithm::Algorithm;
 use crate::metrics::{self, Metrics, MetricsSpec};
 use crate::observer::{Column, Grid, Observer};
 use crate::plots;
-use crate::results::{CsvWriter, TimeSeries};
+use crate::results::{BackgroundCsvWriter, CsvWriter, TimeSeries};
 use crate::slave::{ModelInfo, Value, base_type_name, causality_name};
 use crate::ssp;
 use crate::sweep::{self, Outcome, Shard, SweepError, SweepOptions};
@@ -455,8 +455,20 @@ pub fn run(a: &RunArgs) -> Result<RunReport> {
     let exp = scenario.experiment(&settings(&a.experiment))?;
     let every = output_every(a.experiment.output_interval, exp.step)?;
     let mut master = scenario.build(a.experiment.algorithm.into(), &overrides, debug_logging())?;
-    let mut csv = CsvWriter::create(&a.output, every)
-        .with_context(|| format!("cannot write {}", a.output.display()))?;
+    // With a core to spare, the CSV is formatted and written on its own thread: the stepping
+    // loop only copies each row.
+    let background = std::thread::available_parallelism().is_ok_and(|n| n.get() > 1);
+    let mut csv: Box<dyn Observer> = if background {
+        Box::new(
+            BackgroundCsvWriter::create(&a.output, every)
+                .with_context(|| format!("cannot write {}", a.output.display()))?,
+        )
+    } else {
+        Box::new(
+            CsvWriter::create(&a.output, every)
+                .with_context(|| format!("cannot write {}", a.output.display()))?,
+        )
+    };
     let mut progress = Progress::new("run", progress_enabled());
     log::info!(
         "{}: t = {} … {} s, h = {} s, {} algorithm",
@@ -466,7 +478,7 @@ pub fn run(a: &RunArgs) -> Result<RunReport> {
         exp.step,
         master.algorithm()
     );
-    let result = master.run(&exp, &mut [&mut csv, &mut progress]);
+    let result = master.run(&exp, &mut [&mut *csv, &mut progress]);
     match result {
         Ok(summary) => {
             let total_time = started.elapsed();

@@ -88,6 +88,169 @@ impl<W: Write> Observer for CsvWriter<W> {
     }
 }
 
+/// Rows handed from the stepping loop to the writer thread of a [`BackgroundCsvWriter`].
+struct Chunk {
+    steps: Vec<u64>,
+    times: Vec<f64>,
+    /// Row-major values, `times.len() × width`.
+    values: Vec<f64>,
+}
+
+enum ToWriter {
+    Start(Vec<Column>, Grid),
+    Rows(Chunk),
+}
+
+/// Rows per chunk handed to the writer thread.
+const CHUNK_ROWS: usize = 1024;
+/// Chunks in flight (the loop blocks when the writer is this far behind).
+const CHUNKS: usize = 4;
+
+/// A [`CsvWriter`] on its own thread: the stepping loop only copies each row into a chunk of
+/// preallocated buffers and hands full chunks over a bounded channel; the writer thread formats
+/// and writes them and hands the empty buffers back. The file is the same byte for byte as a
+/// [`CsvWriter`]'s. No allocation per row or per chunk once started (a fixed pool of chunks
+/// circulates). [`Observer::finish`] hands over the last rows, waits for the thread and returns
+/// its first write error, so results written before a failure of the run are kept.
+pub struct BackgroundCsvWriter {
+    interval: u64,
+    steps: u64,
+    /// Rows per chunk.
+    rows: usize,
+    current: Option<Chunk>,
+    spare: Vec<Chunk>,
+    to_writer: Option<std::sync::mpsc::SyncSender<ToWriter>>,
+    free: std::sync::mpsc::Receiver<Chunk>,
+    thread: Option<std::thread::JoinHandle<io::Result<()>>>,
+}
+
+impl BackgroundCsvWriter {
+    /// Create (truncate) `path` like [`CsvWriter::create`] and start the writer thread.
+    pub fn create(path: &Path, interval: u64) -> io::Result<Self> {
+        let mut csv = CsvWriter::create(path, interval)?;
+        let (to_writer, rx) = std::sync::mpsc::sync_channel::<ToWriter>(CHUNKS);
+        let (give_back, free) = std::sync::mpsc::sync_channel::<Chunk>(CHUNKS + 1);
+        let thread = std::thread::Builder::new()
+            .name("csv-writer".into())
+            .spawn(move || -> io::Result<()> {
+                let mut width = 0;
+                for msg in rx {
+                    match msg {
+                        ToWriter::Start(columns, grid) => {
+                            width = columns.len();
+                            csv.start(&columns, &grid)?;
+                        }
+                        ToWriter::Rows(mut chunk) => {
+                            for (r, (&k, &t)) in chunk.steps.iter().zip(&chunk.times).enumerate() {
+                                csv.record(k, t, &chunk.values[r * width..(r + 1) * width])?;
+                            }
+                            chunk.steps.clear();
+                            chunk.times.clear();
+                            chunk.values.clear();
+                            // The loop may already have stopped taking chunks back.
+                            let _ = give_back.send(chunk);
+                        }
+                    }
+                }
+                csv.finish()
+            })?;
+        Ok(BackgroundCsvWriter {
+            interval: interval.max(1),
+            steps: 0,
+            rows: 1,
+            current: None,
+            spare: Vec::new(),
+            to_writer: Some(to_writer),
+            free,
+            thread: Some(thread),
+        })
+    }
+
+    /// Hand `msg` to the writer thread; if it has stopped, its error.
+    fn send(&mut self, msg: ToWriter) -> io::Result<()> {
+        let sent = match &self.to_writer {
+            Some(tx) => tx.send(msg).is_ok(),
+            None => false,
+        };
+        if sent { Ok(()) } else { self.stopped() }
+    }
+
+    /// The writer thread is gone: wait for it and return why.
+    #[cold]
+    fn stopped(&mut self) -> io::Result<()> {
+        self.join()?;
+        Err(io::Error::other("the results writer thread stopped"))
+    }
+
+    /// Wait for the writer thread; its error, if any.
+    fn join(&mut self) -> io::Result<()> {
+        self.to_writer = None; // closes the channel: the thread finishes
+        match self.thread.take() {
+            Some(t) => t
+                .join()
+                .unwrap_or_else(|_| Err(io::Error::other("the results writer thread panicked"))),
+            None => Ok(()),
+        }
+    }
+}
+
+impl Observer for BackgroundCsvWriter {
+    fn start(&mut self, columns: &[Column], grid: &Grid) -> io::Result<()> {
+        self.steps = grid.steps;
+        let rows = CHUNK_ROWS.min(grid.steps as usize / self.interval as usize + 2);
+        self.rows = rows;
+        // The pool: one chunk being filled, the others in the free queue.
+        let chunk = || Chunk {
+            steps: Vec::with_capacity(rows),
+            times: Vec::with_capacity(rows),
+            values: Vec::with_capacity(rows * columns.len()),
+        };
+        self.current = Some(chunk());
+        self.spare = (1..CHUNKS).map(|_| chunk()).collect();
+        self.send(ToWriter::Start(columns.to_vec(), *grid))
+    }
+
+    fn wants(&self, k: u64) -> bool {
+        k.is_multiple_of(self.interval) || k == self.steps
+    }
+
+    fn record(&mut self, k: u64, time: f64, values: &[f64]) -> io::Result<()> {
+        let chunk = self.current.as_mut().expect("started");
+        chunk.steps.push(k);
+        chunk.times.push(time);
+        chunk.values.extend_from_slice(values);
+        if chunk.times.len() == self.rows {
+            let full = self.current.take().expect("started");
+            self.send(ToWriter::Rows(full))?;
+            let next = match self.spare.pop() {
+                Some(c) => c,
+                None => match self.free.recv() {
+                    Ok(c) => c,
+                    Err(_) => return self.stopped(),
+                },
+            };
+            self.current = Some(next);
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self) -> io::Result<()> {
+        let sent = match self.current.take() {
+            Some(c) if !c.times.is_empty() => self.send(ToWriter::Rows(c)),
+            _ => Ok(()),
+        };
+        let joined = self.join();
+        // The thread's own error explains a failed send.
+        joined.and(sent)
+    }
+}
+
+impl Drop for BackgroundCsvWriter {
+    fn drop(&mut self) {
+        let _ = self.join();
+    }
+}
+
 /// Append `x` to `out` exactly as `format!("{x:?}")` writes it: the shortest text that parses
 /// back to the same bits, in decimal notation for 1e-4 ≤ |x| < 1e16 (and 0) with at least one
 /// digit after the point (`1.0`), in exponential notation otherwise (`1e-7`, `1.5e16`), `NaN`,

@@ -92,11 +92,12 @@ fn gauss_seidel_orders_by_feedthrough_and_steps_after_exchange() {
             "ctrl:fmi2SetReal(x_in)",
             "ctrl:fmi2GetReal(u)",
             "plant:fmi2SetReal(u)",
-            // recording: every output of every component, components in order
-            "ctrl:fmi2GetReal(u)",
-            "plant:fmi2GetReal(x)",
+            // recording every output reads nothing again: ctrl.u and plant.x were read by the
+            // exchange, and nothing set since can change them
         ]
     );
+    assert_eq!(ts.labels, ["ctrl.u", "plant.x"]);
+    assert_eq!(ts.row(1), [-K * 0.8, 0.8]); // x₁ = 1 − h·K·x₀, u₁ = −K·x₁
     // Initialization: setup, start values, enter, propagate, exit.
     let enter = calls
         .iter()
@@ -470,4 +471,66 @@ fn reset_runs_again_with_per_run_start_values() {
     assert!(e.to_string().contains("computed by the FMU"), "{e}");
     let e = master.set_start("nope", "u", Value::Real(1.0)).unwrap_err();
     assert!(matches!(e, MasterError::UnknownComponent { .. }), "{e}");
+}
+
+/// The background writer writes exactly what the CSV writer writes (over several chunks, with
+/// an output interval), keeps the rows written before a failing step, and reports a write
+/// error of its thread.
+#[test]
+fn the_background_csv_writer_writes_what_the_csv_writer_writes() {
+    use orchestrator::results::BackgroundCsvWriter;
+    let dir = tempfile::tempdir().unwrap();
+    // 3000 steps: the rows cross several chunks.
+    let exp = experiment(3.0, 0.001);
+    for every in [1, 7] {
+        let direct = dir.path().join(format!("direct{every}.csv"));
+        let background = dir.path().join(format!("background{every}.csv"));
+        let mut m = loop_system(&new_log()).build(Algorithm::Jacobi).unwrap();
+        m.run(&exp, &mut [&mut CsvWriter::create(&direct, every).unwrap()])
+            .unwrap();
+        let mut m = loop_system(&new_log()).build(Algorithm::Jacobi).unwrap();
+        let mut w = BackgroundCsvWriter::create(&background, every).unwrap();
+        m.run(&exp, &mut [&mut w]).unwrap();
+        drop(w);
+        let (a, b) = (
+            std::fs::read(&direct).unwrap(),
+            std::fs::read(&background).unwrap(),
+        );
+        assert!(a.len() > 10_000 / every as usize);
+        assert!(a == b, "every {every}: the files differ");
+    }
+    // A failing step: the rows up to the failure are there once run returns.
+    let log = new_log();
+    let mut b = SystemBuilder::new();
+    b.add_component(
+        "plant",
+        Box::new(plant(&log, "plant").fail_at("fmi2DoStep", 2.5)),
+    )
+    .unwrap();
+    b.add_component("ctrl", Box::new(controller(&log, "ctrl", Some(&["x_in"]))))
+        .unwrap();
+    b.connect("plant", "x", "ctrl", "x_in").unwrap();
+    b.connect("ctrl", "u", "plant", "u").unwrap();
+    let csv = dir.path().join("failed.csv");
+    let mut w = BackgroundCsvWriter::create(&csv, 1).unwrap();
+    let e = b
+        .build(Algorithm::GaussSeidel)
+        .unwrap()
+        .run(&exp, &mut [&mut w])
+        .unwrap_err();
+    assert!(e.to_string().contains("fmi2DoStep"), "{e}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert_eq!(text.lines().count(), 1 + 2501, "rows k = 0 … 2500");
+    assert!(text.lines().last().unwrap().starts_with("2.5,"));
+    // A device that is full: the writer thread's error comes back from the run.
+    if std::path::Path::new("/dev/full").exists() {
+        let mut w = BackgroundCsvWriter::create("/dev/full".as_ref(), 1).unwrap();
+        let e = loop_system(&new_log())
+            .build(Algorithm::GaussSeidel)
+            .unwrap()
+            .run(&exp, &mut [&mut w])
+            .unwrap_err();
+        assert!(matches!(e, MasterError::Observer(_)), "{e}");
+        assert!(e.to_string().to_lowercase().contains("space"), "{e}");
+    }
 }

@@ -1,26 +1,37 @@
 //! The stepping loop makes no heap allocation per step (DESIGN §5, issue 5 "fast master"): a
 //! counting global allocator sees the same number of allocations for a short and a four times
-//! longer run of the real helicopter system, for both algorithms, with the in-memory series and
-//! the CSV writer as observers. (The FMUs' own allocations go through their own allocators and
+//! longer run of the real helicopter system, for both algorithms, with the in-memory series, the
+//! CSV writer and the background CSV writer as observers. (The FMUs' own allocations go through their own allocators and
 //! are not counted: what is measured is the master, the importer and the observers.)
 
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::path::Path;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use orchestrator::algorithm::{Algorithm, Experiment};
-use orchestrator::results::{CsvWriter, TimeSeries};
+use orchestrator::results::{BackgroundCsvWriter, CsvWriter, TimeSeries};
 use orchestrator::system::Scenario;
 
 struct Counting;
 
-static COUNTING: AtomicBool = AtomicBool::new(false);
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+thread_local! {
+    /// Counting is on in the thread that runs the loop only (the background writer's thread
+    /// starts and parks on its own schedule; what it allocates is not per step either: rows go
+    /// through a fixed pool of chunks).
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn counting() -> bool {
+    COUNTING.try_with(Cell::get).unwrap_or(false)
+}
 
 // SAFETY: forwards to the system allocator; only counts.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
+        if counting() {
             ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
         }
         unsafe { System.alloc(layout) }
@@ -31,7 +42,7 @@ unsafe impl GlobalAlloc for Counting {
     }
 
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
+        if counting() {
             ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
         }
         unsafe { System.realloc(ptr, layout, new_size) }
@@ -41,7 +52,7 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-/// Allocations made by one run of `stop` seconds (h = 1 ms).
+/// Allocations made by the loop's thread in one run of `stop` seconds (h = 1 ms).
 fn allocations(scenario: &Scenario, algorithm: Algorithm, stop: f64) -> usize {
     let mut master = scenario.build(algorithm, &[], false).unwrap();
     let exp = Experiment {
@@ -52,10 +63,12 @@ fn allocations(scenario: &Scenario, algorithm: Algorithm, stop: f64) -> usize {
     };
     let mut series = TimeSeries::new();
     let mut csv = CsvWriter::new(std::io::sink(), 1);
+    let dir = tempfile::tempdir().unwrap();
+    let mut background = BackgroundCsvWriter::create(&dir.path().join("r.csv"), 1).unwrap();
     ALLOCATIONS.store(0, Ordering::SeqCst);
-    COUNTING.store(true, Ordering::SeqCst);
-    let r = master.run(&exp, &mut [&mut series, &mut csv]);
-    COUNTING.store(false, Ordering::SeqCst);
+    COUNTING.with(|c| c.set(true));
+    let r = master.run(&exp, &mut [&mut series, &mut csv, &mut background]);
+    COUNTING.with(|c| c.set(false));
     r.unwrap();
     assert_eq!(series.len() as f64, stop * 1e3 + 1.0);
     ALLOCATIONS.load(Ordering::SeqCst)
