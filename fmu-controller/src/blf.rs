@@ -221,12 +221,8 @@ impl BlfControl {
         u_max: f64,
         u: &mut DVector<f64>,
     ) -> Result<(), SingularAllocation> {
-        let two = |v: &DVector<f64>| v.len() == 2;
-        if gc.shape() == (2, 2)
-            && [z1, z2, alpha_dot, fc, fhat, k2, kb].into_iter().all(two)
-            && self.blf.len() == 2
-            && two(u)
-        {
+        let lens = [z1, z2, alpha_dot, fc, fhat, k2, kb, u, &self.blf].map(|v| v.len());
+        if gc.shape() == (2, 2) && lens == [2; 9] {
             return self.control_2x2(z1, z2, alpha_dot, fc, fhat, gc, k2, kb, omega, u_max, u);
         }
         self.control_generic(z1, z2, alpha_dot, fc, fhat, gc, k2, kb, omega, u_max, u)
@@ -253,21 +249,23 @@ impl BlfControl {
     ) -> Result<(), SingularAllocation> {
         let g = gc.as_slice(); // column-major: g[0] = G00, g[1] = G10, g[2] = G01, g[3] = G11
         let (g00, g10, g01, g11) = (g[0], g[1], g[2], g[3]);
-        let blf: [f64; 2] = std::array::from_fn(|i| {
+        let mut blf = [0.0; 2];
+        for (i, b) in blf.iter_mut().enumerate() {
             let k = kb[i];
             let z = z1[i].max(-BLF_CLIP * k).min(BLF_CLIP * k);
-            z / (k * k - z * z)
-        });
+            *b = z / (k * k - z * z);
+        }
         self.blf.copy_from_slice(&blf);
         // P = Gc·Gcᵀ + ω·I, entries as fma_chain(2, ·).
         let mut a00 = g01.mul_add(g01, g00 * g00) + omega;
         let mut a01 = g01.mul_add(g11, g00 * g10);
         let mut a10 = g11.mul_add(g01, g10 * g00);
         let mut a11 = g11.mul_add(g11, g10 * g10) + omega;
-        let mut b: [f64; 2] = std::array::from_fn(|i| {
+        let mut b = [0.0; 2];
+        for (i, bi) in b.iter_mut().enumerate() {
             let f = fc[i] + fhat[i];
-            ((-blf[i] - k2[i] * z2[i]) - f) + alpha_dot[i]
-        });
+            *bi = ((-blf[i] - k2[i] * z2[i]) - f) + alpha_dot[i];
+        }
         // lu_solve_in_place for n = 2: column 0.
         let p0 = usize::from(a10.abs() > a00.abs());
         let pivot = if p0 == 1 { a10 } else { a00 };

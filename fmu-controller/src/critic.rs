@@ -53,18 +53,21 @@ pub fn dot_blas(x: &[f64], y: &[f64]) -> f64 {
             }
         }
         // acc4[4·r + l] = lanes l and l + 4 of accumulator r.
-        let mut acc4: [f64; 16] = std::array::from_fn(|k| {
+        let mut acc4 = [0.0f64; 16];
+        for (k, a) in acc4.iter_mut().enumerate() {
             let (r, l) = (k / 4, k % 4);
-            acc8[8 * r + l] + acc8[8 * r + l + 4]
-        });
+            *a = acc8[8 * r + l] + acc8[8 * r + l + 4];
+        }
         // Blocks of 8 into accumulators 0 and 1.
         for (xb, yb) in x[n32..n16].chunks_exact(8).zip(y[n32..n16].chunks_exact(8)) {
             for ((a, &xj), &yj) in acc4[..8].iter_mut().zip(xb).zip(yb) {
                 *a = xj.mul_add(yj, *a);
             }
         }
-        let s: [f64; 4] =
-            std::array::from_fn(|l| ((acc4[l] + acc4[4 + l]) + acc4[8 + l]) + acc4[12 + l]);
+        let mut s = [0.0f64; 4];
+        for (l, sl) in s.iter_mut().enumerate() {
+            *sl = ((acc4[l] + acc4[4 + l]) + acc4[8 + l]) + acc4[12 + l];
+        }
         dot = (s[0] + s[2]) + (s[1] + s[3]);
     }
     for (&xj, &yj) in x[n16..].iter().zip(&y[n16..]) {
