@@ -188,6 +188,7 @@ impl HelicopterParams {
 /// away from any midpoint — there any result within 0.52 ulp must be `x * x` — and calls
 /// `pow` otherwise (a few percent of inputs), so it matches `pow(x, 2.0)` bit for bit at a
 /// fraction of its cost.
+#[inline(always)]
 pub fn square_as_pow(x: f64) -> f64 {
     let r = x * x;
     // Normal, non-power-of-two results only: there the ulp is uniform around r.
@@ -236,7 +237,7 @@ impl Helicopter {
     }
 
     /// β1, β2, γ1, γ2 at `x = [θ, ψ, θ̇, ψ̇]`, with the original's operation order.
-    #[inline]
+    #[inline(always)]
     pub fn terms(&self, x: &[f64; 4]) -> HelicopterTerms {
         let p = &self.params;
         let [theta, _psi, dtheta, dpsi] = *x;
@@ -406,6 +407,7 @@ impl HeldInputs {
     }
 }
 
+#[inline]
 fn to_array4(x: &DVector<f64>) -> [f64; 4] {
     assert_eq!(
         x.len(),
@@ -438,6 +440,7 @@ impl ControlAffine for Helicopter {
 
     /// # Panics
     /// If `x` does not have 4 components or `f` does not have 2.
+    #[inline]
     fn drift(&self, x: &DVector<f64>, f: &mut DVector<f64>) {
         let d = self.drift_array(&to_array4(x));
         f.copy_from_slice(&d);
@@ -445,6 +448,7 @@ impl ControlAffine for Helicopter {
 
     /// # Panics
     /// If `x` does not have 4 components or `g` is not 2×2.
+    #[inline]
     fn input_matrix(&self, x: &DVector<f64>, g: &mut DMatrix<f64>) {
         assert_eq!(g.shape(), (2, 2), "helicopter input matrix must be 2x2");
         let m = self.input_matrix_array(&to_array4(x));
