@@ -998,6 +998,11 @@ impl Master {
         Ok(())
     }
 
+    /// Drop the start values given with [`set_start`](Self::set_start) since the last reset.
+    pub fn clear_run_start_values(&mut self) {
+        self.run_start_values.clear();
+    }
+
     /// Whether the master has run (initialized its slaves) since it was built or reset.
     pub fn has_run(&self) -> bool {
         self.ran

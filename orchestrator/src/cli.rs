@@ -220,10 +220,10 @@ pub struct SweepArgs {
     #[arg(long, short = 'j', value_name = "N")]
     pub jobs: Option<usize>,
     /// Output folder: summary.csv (or summary.shard-K-of-N.csv with --shard) and, with
-    /// --keep-results, one results CSV per scenario (<name>.csv).
+    /// --keep-results, one results CSV per scenario (NAME.csv).
     #[arg(long, value_name = "DIR", default_value = "sweep")]
     pub out: PathBuf,
-    /// Also write every scenario's results to DIR/<name>.csv (every --output-interval).
+    /// Also write every scenario's results to DIR/NAME.csv, NAME from the name column (every --output-interval).
     #[arg(long)]
     pub keep_results: bool,
     /// Run only the K-th of N interleaved slices (1-based K; scenarios whose 0-based index

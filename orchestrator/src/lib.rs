@@ -41,8 +41,12 @@
 //!
 //! Invariants of the stepping loop: t_k = t_start + k·h from the integer k; no name lookup and
 //! no heap allocation per step (value references resolved and buffers allocated by
-//! [`SystemBuilder::build`](algorithm::SystemBuilder::build)); observers are finished (flushed)
-//! on failure too, so results written before an error are kept.
+//! [`SystemBuilder::build`](algorithm::SystemBuilder::build); `tests/alloc.rs` counts); one
+//! batched get or set per component and type and stage, and no variable read twice per
+//! communication point (recording reuses what the exchange read); observers are finished
+//! (flushed) on failure too, so results written before an error are kept. A
+//! [`Master`](algorithm::Master) can be [`reset`](algorithm::Master::reset) (`fmi2Reset`) and run
+//! again, which is how a [`sweep`] reuses one instance set per worker.
 
 #![warn(missing_docs)]
 

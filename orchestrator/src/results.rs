@@ -259,7 +259,7 @@ impl Drop for BackgroundCsvWriter {
 /// Ryū finds the same shortest digits as the standard library except at an exact tie between
 /// two shortest candidates (it rounds half to even, the standard library half up), and it
 /// switches to exponential notation at 1e-5 instead of 1e-4. Ties need a value whose exact
-/// decimal expansion has at most 18 significant digits ([`short_exact`]); those, the band
+/// decimal expansion has at most 18 significant digits; those, the band
 /// 1e-5 ≤ |x| < 1e-4, |x| ≥ 1e16 and non-finite values go through the standard formatting.
 #[inline]
 pub fn write_f64(out: &mut Vec<u8>, x: f64) {

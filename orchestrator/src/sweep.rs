@@ -414,6 +414,7 @@ fn run_one(
         );
     }
     let m = master.as_mut().expect("built above");
+    m.clear_run_start_values(); // a scenario that failed before its run may have left some
     for (col, value) in values {
         m.set_start(&col.component, &col.variable, value)
             .map_err(|e| e.to_string())?;
