@@ -422,6 +422,20 @@ mod tests {
     }
 
     #[test]
+    fn columns_name_every_metric_in_order() {
+        let m = compute(&series(), &MetricsSpec::default()).unwrap();
+        let cols = m.columns();
+        let names: Vec<&str> = cols.iter().map(|(n, _)| *n).collect();
+        assert_eq!(names, Metrics::COLUMNS);
+        let rows = m.rows();
+        assert_eq!(&cols[3..3 + rows.len()], rows.as_slice());
+        assert_eq!(cols[0], ("n_steps", 8.0));
+        assert_eq!(cols[2], ("T", 8.0));
+        let tail: Vec<f64> = cols[cols.len() - 6..].iter().map(|(_, v)| *v).collect();
+        assert_eq!(tail, [0.08, 0.0, 0.1, 0.2, 0.5, -0.5]);
+    }
+
+    #[test]
     fn thinned_results_and_missing_columns_are_refused() {
         let mut ts = series();
         ts.steps[3] = 30;
