@@ -1032,12 +1032,13 @@ pub fn sweep(a: &SweepArgs) -> Result<SweepReport> {
         .iter()
         .filter(|r| shard.is_none_or(|s| s.contains(r.index)))
         .count();
+    let workers = sweep::worker_count(&scenario, jobs, selected);
     log::info!(
         "{}: {selected} of {} scenarios{} on {} worker(s), t = {} … {} s, h = {} s",
         a.scenarios.display(),
         table.scenarios.len(),
         shard.map_or(String::new(), |s| format!(" (shard {s})")),
-        jobs.min(selected).max(1),
+        workers,
         exp.start,
         exp.stop,
         exp.step
@@ -1055,7 +1056,7 @@ pub fn sweep(a: &SweepArgs) -> Result<SweepReport> {
         shard.map_or(String::new(), |s| format!(" of shard {s}")),
         run_time.as_secs_f64(),
         outcomes.len() as f64 / run_time.as_secs_f64().max(1e-9),
-        jobs.min(outcomes.len()).max(1),
+        workers,
         outcomes.len() - failed,
         summary.display()
     );

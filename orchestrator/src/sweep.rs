@@ -447,6 +447,33 @@ fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
         .unwrap_or_else(|| "unknown panic".into())
 }
 
+/// The first component whose FMU can be instantiated only once per process, if any.
+pub fn once_per_process(scenario: &Scenario) -> Option<&str> {
+    scenario
+        .components
+        .iter()
+        .find(|c| {
+            c.fmu
+                .model_description()
+                .co_simulation
+                .as_ref()
+                .is_some_and(|cs| cs.can_be_instantiated_only_once_per_process)
+        })
+        .map(|c| c.name.as_str())
+}
+
+/// How many workers a sweep of `scenarios` scenarios with `--jobs jobs` uses: no more than
+/// there are scenarios (at least one), and one if an FMU of the system can be instantiated only
+/// once per process (shards, i.e. processes, spread such a sweep).
+pub fn worker_count(scenario: &Scenario, jobs: usize, scenarios: usize) -> usize {
+    let workers = jobs.min(scenarios).max(1);
+    if once_per_process(scenario).is_some() {
+        1
+    } else {
+        workers
+    }
+}
+
 /// Run the scenarios of `table` (those of `opts.shard`, if set) on `opts.jobs` workers.
 /// Returns their outcomes in table order. Fails only on a table that does not fit the system
 /// or bad settings; failing scenarios are outcomes with an error.
@@ -488,7 +515,15 @@ pub fn run_sweep(
     if let Some((dir, _)) = &opts.keep_results {
         std::fs::create_dir_all(dir).map_err(io_error(dir))?;
     }
-    let workers = opts.jobs.min(selected.len()).max(1);
+    let workers = worker_count(scenario, opts.jobs, selected.len());
+    if let Some(c) = once_per_process(scenario)
+        && opts.jobs.min(selected.len()) > 1
+    {
+        log::warn!(
+            "component {c:?} can be instantiated only once per process: the sweep runs on one \
+             worker (use --shard to spread it over processes)"
+        );
+    }
     let bar = if opts.progress && !selected.is_empty() {
         let bar = indicatif::ProgressBar::new(selected.len() as u64);
         bar.set_style(

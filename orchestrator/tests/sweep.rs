@@ -620,3 +620,73 @@ fn the_shipped_monte_carlo_table_is_reproducible() {
     );
     assert!(stdout.contains("4 ok, 0 failed"), "{stdout}");
 }
+
+/// An FMU that can be instantiated only once per process caps the sweep at one worker (with a
+/// warning) instead of failing every scenario of the other workers.
+#[test]
+fn an_fmu_instantiable_once_per_process_runs_on_one_worker() {
+    use std::io::{Read, Write};
+    let sys = system();
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let fmus = root().join("target/fmu");
+    fs::copy(
+        fmus.join("HelicopterPlant.fmu"),
+        d.join("HelicopterPlant.fmu"),
+    )
+    .unwrap();
+    let mut src =
+        zip::ZipArchive::new(fs::File::open(fmus.join("LearningController.fmu")).unwrap()).unwrap();
+    let mut dst = zip::ZipWriter::new(fs::File::create(d.join("LearningController.fmu")).unwrap());
+    for i in 0..src.len() {
+        let mut e = src.by_index(i).unwrap();
+        if e.is_dir() {
+            continue;
+        }
+        let name = e.name().to_owned();
+        let mut bytes = Vec::new();
+        e.read_to_end(&mut bytes).unwrap();
+        if name == "modelDescription.xml" {
+            let xml = String::from_utf8(bytes).unwrap();
+            let once = xml.replace(
+                "canBeInstantiatedOnlyOncePerProcess=\"false\"",
+                "canBeInstantiatedOnlyOncePerProcess=\"true\"",
+            );
+            assert_ne!(once, xml, "the controller declares the flag");
+            bytes = once.into_bytes();
+        }
+        dst.start_file(name, zip::write::SimpleFileOptions::default())
+            .unwrap();
+        dst.write_all(&bytes).unwrap();
+    }
+    dst.finish().unwrap();
+    let ssd = fs::read_to_string(&sys)
+        .unwrap()
+        .replace("../target/fmu/", "");
+    let ssd_path = write(d, "once.ssd", &ssd);
+    let table = write(
+        d,
+        "t.csv",
+        "name,controller.mismatch.M\na,1.0\nb,1.1\nc,1.2\n",
+    );
+    let (stdout, stderr) = expect_code(
+        &[
+            "sweep",
+            s(&ssd_path),
+            "--scenarios",
+            s(&table),
+            "--jobs",
+            "2",
+            "--stop-time",
+            "0.1",
+            "--out",
+            s(&d.join("out")),
+        ],
+        0,
+    );
+    assert!(
+        stdout.contains("3 ok, 0 failed") && stdout.contains("1 worker"),
+        "{stdout}"
+    );
+    assert!(stderr.contains("only once per process"), "{stderr}");
+}
