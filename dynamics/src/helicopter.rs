@@ -185,9 +185,10 @@ impl HelicopterParams {
 /// glibc's `pow` has a worst-case error of about 0.52 ulp, so when `x²` lies very close to a
 /// rounding midpoint it can round the other way than the correctly rounded `x * x`. This
 /// function returns `x * x` when the exact square (from an FMA residual) is at least 0.05 ulp
-/// away from any midpoint — there any result within 0.52 ulp must be `x * x` — and calls
-/// `pow` otherwise (a few percent of inputs), so it matches `pow(x, 2.0)` bit for bit at a
-/// fraction of its cost.
+/// away from any midpoint — there any result within 0.52 ulp must be `x * x` — and computes
+/// glibc's `pow(x, 2.0)` otherwise (about 10 % of inputs: [`crate::glibc::pow2`], a bit-exact
+/// port of glibc's FMA variant, inlined), so it matches `pow(x, 2.0)` bit for bit at a fraction
+/// of its cost.
 #[inline(always)]
 pub fn square_as_pow(x: f64) -> f64 {
     let r = x * x;
@@ -200,8 +201,7 @@ pub fn square_as_pow(x: f64) -> f64 {
             return r;
         }
     }
-    // `black_box` keeps LLVM from rewriting pow(x, 2.0) as x * x.
-    x.powf(std::hint::black_box(2.0))
+    crate::glibc::pow2(x)
 }
 
 /// The intermediate terms β1, β2, γ1, γ2 of DESIGN §2 at one state.

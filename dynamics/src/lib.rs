@@ -9,6 +9,7 @@
 
 #![warn(missing_docs)]
 
+pub mod glibc;
 pub mod helicopter;
 pub mod integrator;
 pub mod model;
