@@ -193,22 +193,45 @@ impl Scenario {
         } else {
             SourceKind::Ssp
         };
-        let mut opened: HashMap<PathBuf, Fmu> = HashMap::new();
+        // Each FMU file once (however many instances use it); the archives are extracted in
+        // parallel, one thread per file.
+        let keys: Vec<PathBuf> = desc
+            .components
+            .iter()
+            .map(|c| std::fs::canonicalize(&c.path).unwrap_or_else(|_| c.path.clone()))
+            .collect();
+        let mut first_use: Vec<usize> = Vec::new(); // component index of each distinct file
+        for (i, k) in keys.iter().enumerate() {
+            if !first_use.iter().any(|&j| keys[j] == *k) {
+                first_use.push(i);
+            }
+        }
+        let results: Vec<Result<Fmu, ImportError>> = std::thread::scope(|scope| {
+            let handles: Vec<_> = first_use
+                .iter()
+                .map(|&i| {
+                    let path = &desc.components[i].path;
+                    scope.spawn(move || Fmu::open(path))
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+                .collect()
+        });
+        let mut opened: HashMap<&PathBuf, Fmu> = HashMap::new();
+        for (&i, r) in first_use.iter().zip(results) {
+            let c = &desc.components[i];
+            let fmu = r.map_err(|source| LoadError::Import {
+                component: c.name.clone(),
+                path: c.path.clone(),
+                source: Box::new(source),
+            })?;
+            opened.insert(&keys[i], fmu);
+        }
         let mut components = Vec::new();
-        for c in &desc.components {
-            let key = std::fs::canonicalize(&c.path).unwrap_or_else(|_| c.path.clone());
-            let fmu = match opened.get(&key) {
-                Some(f) => f.clone(),
-                None => {
-                    let f = Fmu::open(&c.path).map_err(|source| LoadError::Import {
-                        component: c.name.clone(),
-                        path: c.path.clone(),
-                        source: Box::new(source),
-                    })?;
-                    opened.insert(key, f.clone());
-                    f
-                }
-            };
+        for (c, key) in desc.components.iter().zip(&keys) {
+            let fmu = opened[key].clone();
             let info = ModelInfo::from_description(fmu.model_description());
             components.push(ScenarioComponent {
                 name: c.name.clone(),
