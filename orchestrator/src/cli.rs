@@ -39,6 +39,21 @@ Exit codes:
 Logging: -v shows progress information, -vv debug messages (including every FMU log message,
 with FMU debug logging switched on), -q only errors. RUST_LOG overrides both.";
 
+const SWEEP_HELP: &str = "\
+Summary (one row per scenario, in table order):
+  index,name,status,error,<the table's parameter columns>,<DESIGN §6 metrics>,wall_s
+  index: the scenario's 0-based row in the table; status: ok or failed; error: one line, empty
+  when ok; metrics empty for a failed scenario; wall_s: the scenario's wall time (the only
+  column that differs between two runs of the same sweep).
+
+Exit codes: 0 every scenario ok; 1 at least one failed (the summary is written; a failing
+scenario does not stop the others), or a file could not be read; 2 usage error (bad flag, a
+malformed table, a column that is not a settable variable), found before anything runs.
+
+Clusters: run shard K of N per job (Slurm: --shard $SLURM_ARRAY_TASK_ID/N with
+#SBATCH --array=1-N; Kubernetes indexed Job: --shard $((JOB_COMPLETION_INDEX + 1))/N), then
+orchestrator merge DIR/summary.shard-*-of-N.csv --scenarios TABLE --out DIR/summary.csv";
+
 /// FMI 2.0 co-simulation master: run FMUs and SSP systems, inspect and validate FMUs, and
 /// compare the learning controller with learning on and off.
 #[derive(Debug, Parser)]
@@ -70,6 +85,7 @@ pub enum Command {
     PackSsp(PackArgs),
     /// Run many scenarios (rows of a CSV table of parameter values) in parallel and write one
     /// metrics row per scenario to DIR/summary.csv.
+    #[command(after_help = SWEEP_HELP)]
     Sweep(SweepArgs),
     /// Join the summaries of the shards of a sweep (--shard K/N) into one, in scenario order.
     Merge(MergeArgs),
