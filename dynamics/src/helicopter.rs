@@ -26,7 +26,8 @@
 //!   2.4, scipy-openblas 0.3.31, AVX-512 x86-64) each row is `fma(G[i][0], u[0], G[i][1]*u[1])`
 //!   (measured bit-exactly on 20 000 random cases), so [`Helicopter::derivative`] does that.
 //! - `np.sin`/`np.cos` on float64 scalars agree with glibc `sin`/`cos`, which Rust's
-//!   `f64::sin`/`f64::cos` call on Linux.
+//!   `f64::sin`/`f64::cos` call on Linux; the model uses [`crate::glibc::sin_cos`], a
+//!   bit-exact port of glibc's (FMA variant) for the pitch range, inlined (no libm call).
 //!
 //! With these rules [`Helicopter::derivative`] equals `helicopter.dynamics` bit for bit on the
 //! committed vectors (`tests/data/dynamics_vectors.csv`).
@@ -241,7 +242,7 @@ impl Helicopter {
     pub fn terms(&self, x: &[f64; 4]) -> HelicopterTerms {
         let p = &self.params;
         let [theta, _psi, dtheta, dpsi] = *x;
-        let (sin, cos) = (theta.sin(), theta.cos());
+        let (sin, cos) = crate::glibc::sin_cos(theta);
         let lcm2 = square_as_pow(p.lcm);
         let m_lcm2 = p.m * lcm2;
         let beta1 = p.jp + m_lcm2;
@@ -260,20 +261,20 @@ impl Helicopter {
     }
 
     /// Drift `F(x) = [β2/β1, γ2/γ1]`.
-    #[inline]
+    #[inline(always)]
     pub fn drift_array(&self, x: &[f64; 4]) -> [f64; 2] {
         let t = self.terms(x);
         [t.beta2 / t.beta1, t.gamma2 / t.gamma1]
     }
 
     /// Input matrix `G(x) = [[Kpp/β1, Kpy/β1], [Kyp/γ1, Kyy/γ1]]` (row-major).
-    #[inline]
+    #[inline(always)]
     pub fn input_matrix_array(&self, x: &[f64; 4]) -> [[f64; 2]; 2] {
         let t = self.terms(x);
         self.input_matrix_from(&t)
     }
 
-    #[inline]
+    #[inline(always)]
     fn input_matrix_from(&self, t: &HelicopterTerms) -> [[f64; 2]; 2] {
         let p = &self.params;
         [
@@ -389,7 +390,7 @@ impl HeldInputs {
     #[inline(always)]
     fn derivative(&self, x: &[f64; 4]) -> [f64; 4] {
         let [theta, _psi, dtheta, dpsi] = *x;
-        let (sin, cos) = (theta.sin(), theta.cos());
+        let (sin, cos) = crate::glibc::sin_cos(theta);
         let beta2 = -(self.m_g_lcm * cos)
             - self.dp * dtheta
             - self.m_lcm2 * square_as_pow(dpsi) * sin * cos;
@@ -407,7 +408,7 @@ impl HeldInputs {
     }
 }
 
-#[inline]
+#[inline(always)]
 fn to_array4(x: &DVector<f64>) -> [f64; 4] {
     assert_eq!(
         x.len(),
@@ -440,7 +441,7 @@ impl ControlAffine for Helicopter {
 
     /// # Panics
     /// If `x` does not have 4 components or `f` does not have 2.
-    #[inline]
+    #[inline(always)]
     fn drift(&self, x: &DVector<f64>, f: &mut DVector<f64>) {
         let d = self.drift_array(&to_array4(x));
         f.copy_from_slice(&d);
@@ -448,7 +449,7 @@ impl ControlAffine for Helicopter {
 
     /// # Panics
     /// If `x` does not have 4 components or `g` is not 2×2.
-    #[inline]
+    #[inline(always)]
     fn input_matrix(&self, x: &DVector<f64>, g: &mut DMatrix<f64>) {
         assert_eq!(g.shape(), (2, 2), "helicopter input matrix must be 2x2");
         let m = self.input_matrix_array(&to_array4(x));
