@@ -222,7 +222,7 @@ impl BlfControl {
         u: &mut DVector<f64>,
     ) -> Result<(), SingularAllocation> {
         let lens = [z1, z2, alpha_dot, fc, fhat, k2, kb, u, &self.blf].map(|v| v.len());
-        if gc.shape() == (2, 2) && lens == [2; 9] {
+        if gc.shape() == (2, 2) && lens.iter().fold(0, |acc, &l| acc | (l ^ 2)) == 0 {
             return self.control_2x2(z1, z2, alpha_dot, fc, fhat, gc, k2, kb, omega, u_max, u);
         }
         self.control_generic(z1, z2, alpha_dot, fc, fhat, gc, k2, kb, omega, u_max, u)
