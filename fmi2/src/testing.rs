@@ -19,9 +19,11 @@ pub fn profile_dir() -> PathBuf {
 
 /// An FMU made from the test build: `modelDescription.xml` = `xml`, the binary
 /// `target/<profile>/lib<lib_stem>.so` as `binaries/<platform>/<model_identifier>.so`, and
-/// `resources` in `resources/`. Zipped into a temporary `.fmu` and opened with [`Fmu::open`],
+/// `resources` in `resources/`. `crate_dir` is the FMU crate's manifest directory (its sources,
+/// with those of `fmi2` and `dynamics`, must not be newer than the library). Zipped into a temporary `.fmu` and opened with [`Fmu::open`],
 /// so it is extracted (and later removed) exactly like a shipped FMU.
 pub fn fmu_from_cdylib(
+    crate_dir: &Path,
     lib_stem: &str,
     model_identifier: &str,
     xml: &str,
@@ -35,7 +37,7 @@ pub fn fmu_from_cdylib(
     let dir = tempfile::tempdir().map_err(io(&std::env::temp_dir()))?;
     let fmu_path = dir.path().join(format!("{model_identifier}.fmu"));
     let lib = profile_dir().join(format!("lib{lib_stem}.{LIBRARY_EXTENSION}"));
-    check_fresh(&lib)?;
+    check_fresh(&lib, crate_dir)?;
     let binary = std::fs::read(&lib).map_err(io(&lib))?;
     let file = std::fs::File::create(&fmu_path).map_err(io(&fmu_path))?;
     let mut zip = zip::ZipWriter::new(file);
@@ -67,9 +69,9 @@ pub fn fmu_from_cdylib(
 
 /// `cargo test` builds a package's rlib for the test binary but not necessarily its cdylib (and
 /// dev-dependencies may change the rlib's features), so the shared library may be missing or
-/// older than the code under test. Refuse it when any Rust source of the workspace crates is
-/// newer, with the command that fixes it (`cargo xtask test` builds the cdylibs first).
-fn check_fresh(lib: &Path) -> Result<(), ImportError> {
+/// older than the code under test. Refuse it when a Rust source it is built from (the FMU
+/// crate's, `fmi2`'s, `dynamics`') is newer, with the command that fixes it (`cargo xtask test` builds the cdylibs first).
+fn check_fresh(lib: &Path, crate_dir: &Path) -> Result<(), ImportError> {
     let stale = |why: String| ImportError::Io {
         path: lib.to_path_buf(),
         source: std::io::Error::other(format!(
@@ -94,15 +96,11 @@ fn check_fresh(lib: &Path) -> Result<(), ImportError> {
         return Ok(());
     };
     let mut newest: Option<(std::time::SystemTime, PathBuf)> = None;
-    let mut stack: Vec<PathBuf> = [
-        "fmi2/src",
-        "dynamics/src",
-        "fmu-plant/src",
-        "fmu-controller/src",
-    ]
-    .iter()
-    .map(|d| root.join(d))
-    .collect();
+    let mut stack: Vec<PathBuf> = vec![
+        root.join("fmi2/src"),
+        root.join("dynamics/src"),
+        crate_dir.join("src"),
+    ];
     while let Some(dir) = stack.pop() {
         let Ok(entries) = std::fs::read_dir(&dir) else {
             continue;

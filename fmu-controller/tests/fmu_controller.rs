@@ -27,6 +27,7 @@ fn network_file() -> PathBuf {
 fn fmu() -> Fmu {
     let xml = meta().xml.to_str().unwrap();
     fmi2::testing::fmu_from_cdylib(
+        Path::new(env!("CARGO_MANIFEST_DIR")),
         "learning_controller",
         "LearningController",
         xml,

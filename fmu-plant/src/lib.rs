@@ -232,14 +232,12 @@ impl Model for Plant {
 
     fn do_step(&mut self, t: f64, h: f64, _ctx: &Context) -> Result<(), ModelError> {
         self.check_finite()?;
-        let plant = Helicopter {
-            params: self.params,
-        };
-        let (u, tau) = (self.u, self.tau);
+        let plant = Helicopter::new(self.params);
+        let mut integrator = DormandPrince::<4>::new(self.settings.integrator())
+            .map_err(|e| ModelError::error(e.to_string()))?;
         let mut x = self.x;
-        DormandPrince::<4>::new(self.settings.integrator())
-            .map_err(|e| ModelError::error(e.to_string()))?
-            .integrate(|_, x| plant.derivative(x, &u, &tau), t, &mut x, h)
+        plant
+            .integrate(&mut integrator, t, &mut x, &self.u, &self.tau, h)
             .map_err(|e| ModelError::discard(format!("step from t = {t} by {h} s: {e}")))?;
         self.x = x;
         Ok(())

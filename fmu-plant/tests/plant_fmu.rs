@@ -4,10 +4,18 @@
 use dynamics::{DormandPrince, Helicopter, HelicopterParams, IntegratorSettings};
 use fmi2::import::{ErrorStatus, Fmu, Instance, Status};
 use helicopter_plant::fmi2_exports::meta;
+use std::path::Path;
 
 fn fmu() -> Fmu {
     let xml = meta().xml.to_str().unwrap();
-    fmi2::testing::fmu_from_cdylib("helicopter_plant", "HelicopterPlant", xml, &[]).unwrap()
+    fmi2::testing::fmu_from_cdylib(
+        Path::new(env!("CARGO_MANIFEST_DIR")),
+        "helicopter_plant",
+        "HelicopterPlant",
+        xml,
+        &[],
+    )
+    .unwrap()
 }
 
 struct Plant {

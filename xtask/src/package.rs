@@ -23,6 +23,31 @@ fn exported_text(lib: &libloading::Library, symbol: &str, so: &Path) -> Result<S
     }
 }
 
+/// The bytes to ship: the library without its debug line tables (the release profile keeps
+/// them for profiling; they triple the size and every importer extracts the binary on load).
+/// Falls back to the library as built when binutils' `strip` is not installed.
+fn shipped_binary(so: &Path, out_dir: &Path) -> Result<Vec<u8>> {
+    let stripped = out_dir.join(format!(
+        "{}.stripped",
+        so.file_name().context("library path without a file name")?.to_string_lossy()
+    ));
+    let ok = std::process::Command::new("strip")
+        .arg("--strip-debug")
+        .arg("-o")
+        .arg(&stripped)
+        .arg(so)
+        .status()
+        .map(|s| s.success())
+        .unwrap_or(false);
+    let path = if ok { stripped.as_path() } else { so };
+    if !ok {
+        eprintln!("note: `strip` not available, packaging {} with its debug info", so.display());
+    }
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let _ = std::fs::remove_file(&stripped);
+    Ok(bytes)
+}
+
 /// Write `<out_dir>/<modelIdentifier>.fmu` from the built library `so`.
 pub fn package_fmu(fmu: &FmuCrate, so: &Path, out_dir: &Path) -> Result<PathBuf> {
     // SAFETY: loading our own freshly built FMU library; its initializers are Rust statics
@@ -38,7 +63,7 @@ pub fn package_fmu(fmu: &FmuCrate, so: &Path, out_dir: &Path) -> Result<PathBuf>
             so.display()
         );
     }
-    let binary = std::fs::read(so).with_context(|| format!("reading {}", so.display()))?;
+    let binary = shipped_binary(so, out_dir)?;
 
     let path = out_dir.join(format!("{}.fmu", fmu.model_identifier));
     let tmp = path.with_extension("fmu.partial");

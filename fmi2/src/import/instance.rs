@@ -336,7 +336,11 @@ impl Instance {
     /// `fmi2Reset`: back to the Instantiated state with start values restored.
     pub fn reset(&mut self) -> Result<Status, FmiError> {
         let f = self.lib.functions().reset;
-        self.component_call("fmi2Reset", f)
+        let r = self.component_call("fmi2Reset", f);
+        if r.is_ok() {
+            self.env.clear();
+        }
+        r
     }
 
     /// `fmi2DoStep(currentCommunicationPoint, communicationStepSize,

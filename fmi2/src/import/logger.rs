@@ -115,6 +115,12 @@ impl LoggerEnv {
         ring.iter().cloned().collect()
     }
 
+    /// Forget the recent messages (after `fmi2Reset`: a new run's errors must not quote the
+    /// previous run's messages).
+    pub(crate) fn clear(&self) {
+        self.ring.lock().unwrap_or_else(|e| e.into_inner()).clear();
+    }
+
     fn record(&self, record: LogRecord) {
         let level = match record.status {
             fmi2Status::fmi2OK | fmi2Status::fmi2Pending => log::Level::Info,
