@@ -32,12 +32,30 @@ pub fn actor_update(
     wa_max: f64,
     wa_new: &mut DMatrix<f64>,
 ) {
+    let la_gate = la * actor_gate(phi, kappa);
+    actor_update_gated(wa, ha, e, qe, la_gate, sigma, h, wa_max, wa_new);
+}
+
+/// [`actor_update`] with the gated rate `la·g(φ)` already computed (the controller computes it
+/// before the actor's RBF layer, so that `tanh`'s latency overlaps that work).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn actor_update_gated(
+    wa: &DMatrix<f64>,
+    ha: &DVector<f64>,
+    e: &DVector<f64>,
+    qe: &DVector<f64>,
+    la_gate: f64,
+    sigma: f64,
+    h: f64,
+    wa_max: f64,
+    wa_new: &mut DMatrix<f64>,
+) {
     assert_eq!(
         wa.shape(),
         wa_new.shape(),
         "Wa and the new Wa must have one shape"
     );
-    let la_gate = la * actor_gate(phi, kappa);
     let na = wa.nrows();
     let ha = &ha.as_slice()[..na];
     // Column-major: column j is [j·Na, (j + 1)·Na).

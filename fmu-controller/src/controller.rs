@@ -11,7 +11,7 @@ use serde::de::Error as _;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use thiserror::Error;
 
-use crate::actor::{actor_update, compensation};
+use crate::actor::{actor_gate, actor_update_gated, compensation};
 use crate::backstepping::backstepping;
 use crate::blf::{BlfControl, SingularAllocation, fma_chain, fma_chain_rev};
 use crate::config::{ConfigError, ControllerConfig};
@@ -407,7 +407,7 @@ impl<M: ControlAffine> LearningController<M> {
     ///    weights and `Hp` unchanged, `Ĵ = φ = ‖e‖ = 0`):
     ///    `e = (x2_k − x2_{k−1})/h − Fc(X_{k−1}) − Gc(X_{k−1})·u_{k−1} − f̂_{k−1}`, critic
     ///    ([`critic_update`] with `Hp` stored, `Hn = Hc(X_k)`, then `Hp ← Hn`), actor
-    ///    ([`actor_update`] with `Ha = Ha(X_k)`), `f̂_k = clip(Waᵀ·Ha, ±fhat_max)` if learning
+    ///    ([`actor_update`](crate::actor::actor_update) with `Ha = Ha(X_k)`), `f̂_k = clip(Waᵀ·Ha, ±fhat_max)` if learning
     ///    is on, else 0.
     /// 2. Control law at `X_k`: [`backstepping`], then
     ///    [`BlfControl::control`] with `Fc(X_k)`, `Gc(X_k)`, `f̂_k`.
@@ -568,11 +568,11 @@ impl<M: ControlAffine> LearningController<M> {
             );
             s.outputs.j_hat = step.j_hat;
             s.outputs.phi = step.phi;
-            // Actor.
+            // Actor (actor_update, its gate first: `tanh` overlaps the RBF layer).
+            let la_gate = cfg.la * actor_gate(step.phi, cfg.kappa);
             rbf(x, &self.network.actor_centers, cfg.ba, &mut sc.ha);
-            actor_update(
-                &c.wa, &sc.ha, &sc.e, &cfg.qe, step.phi, cfg.la, cfg.kappa, cfg.sigma, h,
-                cfg.wa_max, &mut s.wa,
+            actor_update_gated(
+                &c.wa, &sc.ha, &sc.e, &cfg.qe, la_gate, cfg.sigma, h, cfg.wa_max, &mut s.wa,
             );
             if cfg.learning {
                 compensation(&s.wa, &sc.ha, cfg.fhat_max, &mut s.outputs.fhat);
