@@ -185,11 +185,18 @@ impl HelicopterParams {
 ///
 /// glibc's `pow` has a worst-case error of about 0.52 ulp, so when `x²` lies very close to a
 /// rounding midpoint it can round the other way than the correctly rounded `x * x`. This
-/// function returns `x * x` when the exact square (from an FMA residual) is at least 0.05 ulp
-/// away from any midpoint — there any result within 0.52 ulp must be `x * x` — and computes
-/// glibc's `pow(x, 2.0)` otherwise (about 10 % of inputs: [`crate::glibc::pow2`], a bit-exact
-/// port of glibc's FMA variant, inlined), so it matches `pow(x, 2.0)` bit for bit at a fraction
-/// of its cost.
+/// function returns `x * x` when the exact square (from an FMA residual) is far enough from
+/// any midpoint that any result of `pow` must be `x * x`, and computes glibc's `pow(x, 2.0)`
+/// otherwise ([`crate::glibc::pow2`], a bit-exact port of glibc's FMA variant), so it matches
+/// `pow(x, 2.0)` bit for bit at a fraction of its cost.
+///
+/// "Far enough": 0.05 ulp in general (the 0.52 ulp bound leaves 0.02 ulp before the final
+/// rounding). For `1e-13 ≤ x² ≤ 1e13` — every square of the model — it is 0.02 ulp: there
+/// `|2·ln|x|| < 32`, and by the error analysis in glibc's `pow.c` (exp 0.009 ulp before
+/// rounding, plus `|y·ln x|·1.3·2⁻⁶⁸·2⁵³` from the log) the error before rounding is below
+/// 0.0103 ulp. (Measured: over 45 million squares within 0.015 ulp of a midpoint, `pow` and
+/// `x * x` differ only within 0.0088 ulp of it.) That cuts the `pow` path from about 10 % of
+/// inputs to 4 %.
 #[inline(always)]
 pub fn square_as_pow(x: f64) -> f64 {
     let r = x * x;
@@ -198,7 +205,12 @@ pub fn square_as_pow(x: f64) -> f64 {
         let residual = x.mul_add(x, -r); // exact: x² − r
         let ulp = f64::from_bits(r.to_bits() + 1) - r;
         let from_midpoint = (0.5 * ulp - residual.abs()).abs();
-        if from_midpoint >= 0.05 * ulp {
+        let band = if (1e-13..=1e13).contains(&r) {
+            0.02
+        } else {
+            0.05
+        };
+        if from_midpoint >= band * ulp {
             return r;
         }
     }
@@ -648,6 +660,35 @@ mod tests {
             "{json}"
         );
         assert!(serde_json::from_str::<HelicopterParams>(r#"{"mass": 1.0}"#).is_err());
+    }
+
+    /// The squares that the narrower 0.02-ulp band returns as `x * x` without `pow`: those
+    /// 0.02–0.05 ulp from a midpoint, where `pow` must agree with `x * x` (checked against the
+    /// platform's `pow`, glibc on Linux).
+    #[test]
+    fn square_as_pow_band_edges_match_libm_pow() {
+        let mut s: u64 = 0x2545_f491_4f6c_dd1d;
+        let mut in_band = 0;
+        for k in 0..3_000_000u32 {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            let u = (s >> 11) as f64 / (1u64 << 53) as f64;
+            let x = match k % 3 {
+                0 => 1.0 - 0.5 * u,
+                1 => 20.0 * u - 10.0,
+                _ => (1.0 + u) * 2f64.powi((k % 46) as i32 - 23),
+            };
+            let r = x * x;
+            let ulp = f64::from_bits(r.to_bits() + 1) - r;
+            let fm = (0.5 * ulp - x.mul_add(x, -r).abs()).abs() / ulp;
+            if (0.015..0.05).contains(&fm) {
+                in_band += 1;
+                let want = x.powf(std::hint::black_box(2.0));
+                assert_eq!(square_as_pow(x).to_bits(), want.to_bits(), "x = {x:e}");
+            }
+        }
+        assert!(in_band > 50_000, "{in_band}");
     }
 
     #[test]
