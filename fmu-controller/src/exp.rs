@@ -36,7 +36,6 @@
 //! special-case paths, ported as well; the AVX2 kernel hands such lanes to [`exp`].
 
 pub use dynamics::glibc::exp;
-use dynamics::glibc::{C2, C3, C4, C5, EXP_TAB, INV_LN2_N, NEG_LN2_HI_N, NEG_LN2_LO_N, SHIFT};
 
 /// Whether the CPU has AVX2 and FMA (cached by the standard library after the first call).
 #[inline]
@@ -55,6 +54,8 @@ pub fn has_avx2_fma() -> bool {
 #[cfg(target_arch = "x86_64")]
 pub(crate) mod avx2 {
     use std::arch::x86_64::*;
+
+    use dynamics::glibc::{C2, C3, C4, C5, EXP_TAB, INV_LN2_N, NEG_LN2_HI_N, NEG_LN2_LO_N, SHIFT};
 
     use super::*;
 
