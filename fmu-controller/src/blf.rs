@@ -269,13 +269,8 @@ impl BlfControl {
         // lu_solve_in_place for n = 2: column 0.
         let p0 = usize::from(a10.abs() > a00.abs());
         let pivot = if p0 == 1 { a10 } else { a00 };
-        let store = |law: &mut Self, a: [f64; 4], piv: [usize; 2], b: [f64; 2]| {
-            law.p.copy_from_slice(&a); // column-major [a00, a10, a01, a11]
-            law.piv.copy_from_slice(&piv);
-            law.rhs.copy_from_slice(&b);
-        };
         if pivot == 0.0 || !pivot.is_finite() {
-            store(self, [a00, a10, a01, a11], [p0, 0], b);
+            self.store_2x2([a00, a10, a01, a11], [p0, 0], b);
             return Err(SingularAllocation { column: 0, pivot });
         }
         if p0 == 1 {
@@ -292,7 +287,7 @@ impl BlfControl {
         }
         a11 -= a10 * a01;
         if a11 == 0.0 || !a11.is_finite() {
-            store(self, [a00, a10, a01, a11], [p0, 1], b);
+            self.store_2x2([a00, a10, a01, a11], [p0, 1], b);
             return Err(SingularAllocation {
                 column: 1,
                 pivot: a11,
@@ -306,7 +301,7 @@ impl BlfControl {
         b[1] /= a11;
         b[0] = (-b[1]).mul_add(a01, b[0]);
         b[0] /= a00;
-        store(self, [a00, a10, a01, a11], [p0, 1], b);
+        self.store_2x2([a00, a10, a01, a11], [p0, 1], b);
         for (column, &x) in b.iter().enumerate() {
             if !x.is_finite() {
                 return Err(SingularAllocation { column, pivot: x });
@@ -318,6 +313,16 @@ impl BlfControl {
         u[0] = u0.max(-u_max).min(u_max);
         u[1] = u1.max(-u_max).min(u_max);
         Ok(())
+    }
+
+    /// The 2×2 workspace as the general path leaves it: `P`'s factors (column-major
+    /// `[a00, a10, a01, a11]`), the interchanges and the solution.
+    #[inline(always)]
+    fn store_2x2(&mut self, a: [f64; 4], piv: [usize; 2], b: [f64; 2]) {
+        let p = self.p.as_mut_slice();
+        p[..4].copy_from_slice(&a);
+        self.piv[..2].copy_from_slice(&piv);
+        self.rhs.as_mut_slice()[..2].copy_from_slice(&b);
     }
 
     /// [`control`](Self::control) for any `n`, `m`.
