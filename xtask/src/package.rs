@@ -29,7 +29,9 @@ fn exported_text(lib: &libloading::Library, symbol: &str, so: &Path) -> Result<S
 fn shipped_binary(so: &Path, out_dir: &Path) -> Result<Vec<u8>> {
     let stripped = out_dir.join(format!(
         "{}.stripped",
-        so.file_name().context("library path without a file name")?.to_string_lossy()
+        so.file_name()
+            .context("library path without a file name")?
+            .to_string_lossy()
     ));
     let ok = std::process::Command::new("strip")
         .arg("--strip-debug")
@@ -41,7 +43,10 @@ fn shipped_binary(so: &Path, out_dir: &Path) -> Result<Vec<u8>> {
         .unwrap_or(false);
     let path = if ok { stripped.as_path() } else { so };
     if !ok {
-        eprintln!("note: `strip` not available, packaging {} with its debug info", so.display());
+        eprintln!(
+            "note: `strip` not available, packaging {} with its debug info",
+            so.display()
+        );
     }
     let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
     let _ = std::fs::remove_file(&stripped);
