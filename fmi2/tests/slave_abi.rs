@@ -739,3 +739,39 @@ fn randomized_call_sequences_follow_the_state_table() {
         }
     }
 }
+
+#[test]
+fn debug_logging_of_log_calls_traces_every_call_and_unknown_categories_are_errors() {
+    let f = Fmu::initialized("trace");
+    let cats = [c"logCalls".as_ptr()];
+    let bad = [c"noSuchCategory".as_ptr()];
+    // SAFETY: live instance; category arrays of the given lengths.
+    unsafe {
+        assert_eq!(f.step(0.0, 0.1), fmi2Status::fmi2OK);
+        assert!(
+            !f.last_message().contains("fmi2DoStep (state"),
+            "no trace while off"
+        );
+        assert_eq!(
+            fmi2SetDebugLogging(f.c, fmi2True, 1, cats.as_ptr()),
+            fmi2Status::fmi2OK
+        );
+        assert_eq!(f.step(0.1, 0.1), fmi2Status::fmi2OK);
+        assert_eq!(f.last_message(), "fmi2DoStep (state StepComplete, t = 0.1)");
+        assert_eq!(
+            fmi2SetDebugLogging(f.c, fmi2True, 1, bad.as_ptr()),
+            fmi2Status::fmi2Error
+        );
+        assert!(
+            f.last_message()
+                .contains("unknown log categories [\"noSuchCategory\"]")
+        );
+        assert_eq!(
+            fmi2SetDebugLogging(f.c, fmi2False, 0, std::ptr::null()),
+            fmi2Status::fmi2OK
+        );
+        let before = f.env.messages.lock().unwrap().len();
+        assert_eq!(f.step(0.2, 0.1), fmi2Status::fmi2OK);
+        assert_eq!(f.env.messages.lock().unwrap().len(), before);
+    }
+}

@@ -58,7 +58,7 @@ unsafe fn with_instance<M: Model>(
     if !inst.is_live() {
         return fmi2Status::fmi2Error;
     }
-    if inst.logger().would_log(Severity::Ok, "logCalls") {
+    if inst.logger().traces_calls() {
         inst.logger().log_in(
             Severity::Ok,
             "logCalls",

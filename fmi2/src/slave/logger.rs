@@ -29,6 +29,10 @@ pub const LOG_CATEGORIES: &[(&str, &str)] = &[
     ("logCalls", "A trace line for every FMI function call"),
 ];
 
+/// Index of `logCalls` in [`LOG_CATEGORIES`] (checked by a test): every FMI call asks whether to
+/// trace, so that question must not search the table by name.
+const LOG_CALLS: usize = 6;
+
 /// Severity of a message, in the order of `fmi2Status`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Severity {
@@ -131,6 +135,11 @@ impl Logger {
             .position(|(n, _)| *n == category)
             .map(|i| self.enabled[i])
             .unwrap_or(true)
+    }
+
+    /// Whether every FMI call should be traced (`logCalls` on): one branch, no name search.
+    pub fn traces_calls(&self) -> bool {
+        self.logging_on && self.enabled[LOG_CALLS] && self.callback.is_some()
     }
 
     /// Whether a message of this severity and category would reach the host.
@@ -251,5 +260,15 @@ impl<'a> Context<'a> {
     /// The most severe message logged through this context.
     pub fn worst(&self) -> Severity {
         self.worst.get()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_calls_index_names_log_calls() {
+        assert_eq!(LOG_CATEGORIES[LOG_CALLS].0, "logCalls");
     }
 }
