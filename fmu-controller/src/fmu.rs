@@ -67,6 +67,10 @@ pub struct ControllerFmu {
     resources: Option<PathBuf>,
     /// The controller, built from the parameters when first needed.
     controller: Option<LearningController<Helicopter>>,
+    /// The internal reference generator, built from `ref.*` when first needed (it holds a
+    /// `Vec`: building it per sample would allocate on every step).
+    #[serde(skip)]
+    generator: Option<SinusoidalReference>,
     /// Inputs were set since the last step (or nothing was committed yet).
     new_sample: bool,
     /// Time since the last committed sample, as the sum of the communication step sizes since
@@ -118,6 +122,7 @@ impl ControllerFmu {
     /// A parameter changed (only possible before initialization ends): rebuild the controller.
     fn parameter_changed(&mut self) {
         self.controller = None;
+        self.generator = None;
         self.input_changed();
     }
 
@@ -193,15 +198,17 @@ impl ControllerFmu {
     }
 
     /// The reference `(xd, ẋd, ẍd)` at `t`.
-    fn reference_at(&self, t: f64) -> ([f64; 2], [f64; 2], [f64; 2]) {
+    fn reference_at(&mut self, t: f64) -> ([f64; 2], [f64; 2], [f64; 2]) {
         if self.reference == REFERENCE_EXTERNAL {
             let r = self.ext_ref;
             return ([r[0], r[1]], [r[2], r[3]], [r[4], r[5]]);
         }
-        let gen_ =
-            SinusoidalReference::helicopter(self.ref_theta_amp, self.ref_psi_amp, self.ref_omega);
+        let (amp_theta, amp_psi, omega) = (self.ref_theta_amp, self.ref_psi_amp, self.ref_omega);
+        let generator = self
+            .generator
+            .get_or_insert_with(|| SinusoidalReference::helicopter(amp_theta, amp_psi, omega));
         let (mut xd, mut dxd, mut ddxd) = ([0.0; 2], [0.0; 2], [0.0; 2]);
-        gen_.sample(t, &mut xd, &mut dxd, &mut ddxd);
+        generator.sample(t, &mut xd, &mut dxd, &mut ddxd);
         (xd, dxd, ddxd)
     }
 
@@ -612,6 +619,7 @@ impl Model for ControllerFmu {
             ext_ref: [0.0; 6],
             resources: resources.map(Path::to_path_buf),
             controller: None,
+            generator: None,
             new_sample: true,
             interval: 0.0,
             visible: Visible::default(),

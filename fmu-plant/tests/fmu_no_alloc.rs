@@ -1,0 +1,93 @@
+//! No heap allocation per communication step inside the FMU, through its exported C functions
+//! (this test binary links the FMU crate, so a counting global allocator sees the FMU's code).
+
+use fmi2::ffi::*;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+struct Counting;
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: forwards to the system allocator, only counting calls.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+use helicopter_plant::fmi2_exports::*;
+
+fn vr(name: &str) -> u32 {
+    meta()
+        .description
+        .model_variables
+        .iter()
+        .find(|v| v.name == name)
+        .unwrap()
+        .value_reference
+}
+
+#[test]
+fn a_step_allocates_nothing() {
+    let callbacks = fmi2CallbackFunctions {
+        logger: None,
+        allocateMemory: None,
+        freeMemory: None,
+        stepFinished: None,
+        componentEnvironment: std::ptr::null_mut(),
+    };
+    let guid = std::ffi::CString::new(meta().guid()).unwrap();
+    let inputs = ["Vp", "Vy"].map(vr);
+    let outputs = ["theta", "psi", "dtheta", "dpsi"].map(vr);
+    let mut x = [0.0; 4];
+    // SAFETY: valid arguments; the instance is freed at the end.
+    unsafe {
+        let c = fmi2Instantiate(
+            c"p".as_ptr(),
+            1,
+            guid.as_ptr(),
+            std::ptr::null(),
+            &callbacks,
+            0,
+            0,
+        );
+        assert!(!c.is_null());
+        assert_eq!(fmi2EnterInitializationMode(c), fmi2Status::fmi2OK);
+        assert_eq!(fmi2ExitInitializationMode(c), fmi2Status::fmi2OK);
+        let mut step = |k: usize| {
+            let u = [5.0, 20.0 * (k as f64 * 1e-3).cos()];
+            assert_eq!(
+                fmi2SetReal(c, inputs.as_ptr(), 2, u.as_ptr()),
+                fmi2Status::fmi2OK
+            );
+            assert_eq!(fmi2DoStep(c, k as f64 * 1e-3, 1e-3, 1), fmi2Status::fmi2OK);
+            assert_eq!(
+                fmi2GetReal(c, outputs.as_ptr(), 4, x.as_mut_ptr()),
+                fmi2Status::fmi2OK
+            );
+        };
+        step(0);
+        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        for k in 1..2001 {
+            step(k);
+        }
+        let during = ALLOCATIONS.load(Ordering::Relaxed) - before;
+        fmi2FreeInstance(c);
+        assert_eq!(during, 0, "allocations in 2000 steps");
+    }
+    assert!(x.iter().all(|v| v.is_finite()) && x[0] != 0.0);
+}
