@@ -54,6 +54,23 @@ pub type CallResult = Result<Severity, Failure>;
 /// (masters compute `k*h` or accumulate `t += h`; both drift by rounding only).
 const TIME_TOLERANCE: f64 = 1e-9;
 
+#[cold]
+fn wrong_reference<M>(
+    function: &str,
+    vr: u32,
+    ty: BaseType,
+    found: Option<&Variable<M>>,
+) -> Failure {
+    match found {
+        None => Failure::reject(format!("{function}: unknown value reference {vr}")),
+        Some(v) => Failure::reject(format!(
+            "{function}: value reference {vr} is {} of type {:?}, not {ty:?}",
+            v.name,
+            v.access.base_type()
+        )),
+    }
+}
+
 /// An FMU instance.
 pub struct Instance<M: Model> {
     tag: u64,
@@ -231,19 +248,14 @@ impl<M: Model> Instance<M> {
         Ok(Severity::Ok)
     }
 
+    /// The variable behind `vr`, checked to be of type `ty`. Inlined into the get/set loops
+    /// (it runs for every value of every call); the messages are built out of line.
+    #[inline]
     fn variable(&self, vr: u32, ty: BaseType, function: &str) -> Result<&Variable<M>, Failure> {
-        let v =
-            self.meta.variables.get(vr as usize).ok_or_else(|| {
-                Failure::reject(format!("{function}: unknown value reference {vr}"))
-            })?;
-        if v.access.base_type() != ty {
-            return Err(Failure::reject(format!(
-                "{function}: value reference {vr} is {} of type {:?}, not {ty:?}",
-                v.name,
-                v.access.base_type()
-            )));
+        match self.meta.variables.get(vr as usize) {
+            Some(v) if v.access.base_type() == ty => Ok(v),
+            found => Err(wrong_reference(function, vr, ty, found)),
         }
-        Ok(v)
     }
 
     fn prepare_get(&mut self, function: &str, n_vr: usize, n_values: usize) -> CallResult {
