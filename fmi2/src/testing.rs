@@ -126,3 +126,52 @@ fn check_fresh(lib: &Path, crate_dir: &Path) -> Result<(), ImportError> {
         _ => Ok(()),
     }
 }
+
+thread_local! {
+    /// Allocations made by this thread under [`CountingAllocator`] (const-initialised, no
+    /// destructor: touching it never allocates).
+    static ALLOCATIONS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
+
+/// A global allocator for allocation-counting tests: forwards every call to the system
+/// allocator and counts the allocations (and reallocations) of the calling thread, so other test
+/// threads do not disturb a count. Install it in a test binary with
+/// `#[global_allocator] static A: fmi2::testing::CountingAllocator = fmi2::testing::CountingAllocator;`
+/// and read [`allocations_on_this_thread`] before and after the code under test.
+pub struct CountingAllocator;
+
+fn count_one() {
+    let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+}
+
+// SAFETY: every call is forwarded unchanged to the system allocator; the counter is a
+// thread-local `Cell` accessed with `try_with`, which neither allocates nor panics.
+unsafe impl std::alloc::GlobalAlloc for CountingAllocator {
+    unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
+        count_one();
+        // SAFETY: same contract as the caller's.
+        unsafe { std::alloc::System.alloc(layout) }
+    }
+
+    unsafe fn alloc_zeroed(&self, layout: std::alloc::Layout) -> *mut u8 {
+        count_one();
+        // SAFETY: same contract as the caller's.
+        unsafe { std::alloc::System.alloc_zeroed(layout) }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: std::alloc::Layout, new_size: usize) -> *mut u8 {
+        count_one();
+        // SAFETY: same contract as the caller's.
+        unsafe { std::alloc::System.realloc(ptr, layout, new_size) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: std::alloc::Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { std::alloc::System.dealloc(ptr, layout) }
+    }
+}
+
+/// Allocations the calling thread has made under [`CountingAllocator`] so far.
+pub fn allocations_on_this_thread() -> u64 {
+    ALLOCATIONS.try_with(std::cell::Cell::get).unwrap_or(0)
+}

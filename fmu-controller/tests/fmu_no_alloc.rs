@@ -2,32 +2,10 @@
 //! (this test binary links the FMU crate, so a counting global allocator sees the FMU's code).
 
 use fmi2::ffi::*;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-// SAFETY: forwards to the system allocator, only counting calls.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
+use fmi2::testing::{CountingAllocator, allocations_on_this_thread};
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 use learning_controller::fmu::fmi2_exports::*;
 
@@ -83,11 +61,11 @@ fn a_sampled_step_allocates_nothing() {
         for k in 0..10 {
             step(k);
         }
-        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        let before = allocations_on_this_thread();
         for k in 10..2010 {
             step(k);
         }
-        let during = ALLOCATIONS.load(Ordering::Relaxed) - before;
+        let during = allocations_on_this_thread() - before;
         fmi2FreeInstance(c);
         assert_eq!(during, 0, "allocations in 2000 steps");
     }

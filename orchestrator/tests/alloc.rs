@@ -4,53 +4,19 @@
 //! CSV writer and the background CSV writer as observers. (The FMUs' own allocations go through their own allocators and
 //! are not counted: what is measured is the master, the importer and the observers.)
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::path::Path;
-use std::sync::atomic::{AtomicUsize, Ordering};
+
+use fmi2::testing::{CountingAllocator, allocations_on_this_thread};
 
 use orchestrator::algorithm::{Algorithm, Experiment};
 use orchestrator::results::{BackgroundCsvWriter, CsvWriter, TimeSeries};
 use orchestrator::system::Scenario;
 
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-thread_local! {
-    /// Counting is on in the thread that runs the loop only (the background writer's thread
-    /// starts and parks on its own schedule; what it allocates is not per step either: rows go
-    /// through a fixed pool of chunks).
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-}
-
-fn counting() -> bool {
-    COUNTING.try_with(Cell::get).unwrap_or(false)
-}
-
-// SAFETY: forwards to the system allocator; only counts.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if counting() {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.alloc(layout) }
-    }
-
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if counting() {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
+/// Counts the allocations of the loop's thread only (the background writer's thread starts and
+/// parks on its own schedule; what it allocates is not per step either: rows go through a fixed
+/// pool of chunks).
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 /// Allocations made by the loop's thread in one run of `stop` seconds (h = 1 ms).
 fn allocations(scenario: &Scenario, algorithm: Algorithm, stop: f64) -> usize {
@@ -65,13 +31,12 @@ fn allocations(scenario: &Scenario, algorithm: Algorithm, stop: f64) -> usize {
     let mut csv = CsvWriter::new(std::io::sink(), 1);
     let dir = tempfile::tempdir().unwrap();
     let mut background = BackgroundCsvWriter::create(&dir.path().join("r.csv"), 1).unwrap();
-    ALLOCATIONS.store(0, Ordering::SeqCst);
-    COUNTING.with(|c| c.set(true));
+    let before = allocations_on_this_thread();
     let r = master.run(&exp, &mut [&mut series, &mut csv, &mut background]);
-    COUNTING.with(|c| c.set(false));
+    let during = allocations_on_this_thread() - before;
     r.unwrap();
     assert_eq!(series.len() as f64, stop * 1e3 + 1.0);
-    ALLOCATIONS.load(Ordering::SeqCst)
+    during as usize
 }
 
 #[test]
