@@ -2,9 +2,10 @@
 //! as one table and written to `target/bench/bench.json`.
 //!
 //! - B1, one scenario (the default 25 s run, learning on): the in-process floor (no FMI), the
-//!   orchestrator with both FMUs, an fmpy master loop on the same FMUs, and the original Python
-//!   (the notebook's loop with c4dynamics' model code, `bench/python/original.py`). Wall time
-//!   per run, µs per step, ratio to the floor; median and spread over the repetitions.
+//!   orchestrator with both FMUs, an fmpy master loop on the same FMUs, and the original Python:
+//!   the notebook's loop on c4dynamics (`bench/python/notebook.py`) and its plain numpy/scipy
+//!   replica (`bench/python/original.py`). Wall time per run, µs per step, ratio to the floor;
+//!   median and spread over the repetitions; then the DESIGN §10 targets, met or not.
 //! - B2, where a step's time goes: the criterion micro-benchmarks of `bench/benches/step.rs`.
 //! - B3, many scenarios: `orchestrator sweep` over N mismatch scenarios on 1 and on all cores.
 //!
@@ -123,6 +124,78 @@ fn criterion(quick: bool) -> Result<Vec<(String, f64)>> {
     Ok(rows)
 }
 
+/// Run one of the original-Python timers (`bench/python/*.py`, one JSON line with `wall_s`);
+/// `None` when the script reports (exit status 3) or shows (ImportError) missing packages.
+fn python_wall(python: &Path, script: &Path, stop_time: f64) -> Result<Option<f64>> {
+    let out = Command::new(python)
+        .arg(script)
+        .args(["--stop-time", &stop_time.to_string()])
+        .output()
+        .with_context(|| format!("cannot start {}", python.display()))?;
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    if out.status.code() == Some(3) || stderr.contains("ModuleNotFoundError") {
+        return Ok(None);
+    }
+    if !out.status.success() {
+        bail!("{} failed with {}:\n{stderr}", script.display(), out.status);
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    let v: serde_json::Value = serde_json::from_str(text.trim()).with_context(|| {
+        format!(
+            "{} printed {text:?}, expected one JSON line",
+            script.display()
+        )
+    })?;
+    Ok(Some(v["wall_s"].as_f64().with_context(|| {
+        format!("{} printed no wall_s", script.display())
+    })?))
+}
+
+/// The speed targets of DESIGN §10, each as one line: measured ratio, target, met or not.
+fn targets(b1: &[Sample]) -> Vec<String> {
+    let find = |prefix: &str| {
+        b1.iter()
+            .find(|s| s.name.starts_with(prefix))
+            .map(|s| median(&s.walls))
+    };
+    let Some(orchestrated) = find("orchestrator, both") else {
+        return Vec::new();
+    };
+    let mut lines = Vec::new();
+    let mut line = |what: &str, ratio: f64, target: f64, faster: bool| {
+        let met = if faster {
+            ratio >= target
+        } else {
+            ratio <= target
+        };
+        lines.push(format!(
+            "target: orchestrated {what}: {ratio:.2}× (DESIGN §10: {} {target}×) {}",
+            if faster { "≥" } else { "≤" },
+            if met { "met" } else { "NOT met" }
+        ));
+    };
+    if let Some(floor) = find("in-process floor") {
+        line("time / floor", orchestrated / floor, 1.2, false);
+    }
+    if let Some(fmpy) = find("fmpy master") {
+        line(
+            "speed-up over the fmpy master",
+            fmpy / orchestrated,
+            10.0,
+            true,
+        );
+    }
+    if let Some(original) = find("original notebook") {
+        line(
+            "speed-up over the original notebook",
+            original / orchestrated,
+            400.0,
+            true,
+        );
+    }
+    lines
+}
+
 /// Run the benchmarks and print the table.
 pub fn bench(opts: &BenchOptions) -> Result<()> {
     let quick = opts.quick;
@@ -209,35 +282,36 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
                 .context("fmpy timer printed no wall_s")?,
         );
     }
-    // The original Python is slow (~12 s per 25 s run): one repetition, and only if numpy and
-    // scipy are importable in the venv.
-    let original = r.join("bench/python/original.py");
-    let have_scipy = Command::new(&python)
-        .args(["-c", "import numpy, scipy"])
-        .output()
-        .map(|o| o.status.success())
-        .unwrap_or(false);
-    let mut original_note = String::new();
-    if have_scipy {
-        let out = output(
-            Command::new(&python)
-                .arg(&original)
-                .args(["--stop-time", &stop_time.to_string()]),
-        )?;
-        let v: serde_json::Value = serde_json::from_str(out.trim())?;
-        b1.push(Sample {
-            name: "original Python (notebook loop)",
-            note: "loop only",
-            walls: vec![
-                v["wall_s"]
-                    .as_f64()
-                    .context("original.py printed no wall_s")?,
-            ],
-            steps,
-        });
-    } else {
-        original_note = "original Python skipped: numpy/scipy not importable in .venv".into();
+    // The original Python is slow (~7 s per 25 s run): one repetition each. The notebook itself
+    // (its loop on c4dynamics, `notebook.py`) is the baseline of DESIGN §10; the replica
+    // (`original.py`, the same maths on plain numpy) shows what c4dynamics' state machinery costs.
+    let mut original_notes = Vec::new();
+    for (name, script, note) in [
+        (
+            "original notebook (c4dynamics)",
+            "bench/python/notebook.py",
+            "loop only: notebook run_controller",
+        ),
+        (
+            "notebook replica (numpy/scipy)",
+            "bench/python/original.py",
+            "loop only: same maths, no c4dynamics",
+        ),
+    ] {
+        match python_wall(&python, &r.join(script), stop_time)? {
+            Some(wall) => b1.push(Sample {
+                name,
+                note,
+                walls: vec![wall],
+                steps,
+            }),
+            None => original_notes.push(format!(
+                "{name} skipped: {script} cannot import its packages (c4dynamics, numpy, \
+                 scipy) in .venv"
+            )),
+        }
     }
+    let original_note = original_notes.join("; ");
 
     let floor_median = median(&b1[0].walls);
     println!(
@@ -271,6 +345,13 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
     if !original_note.is_empty() {
         println!("({original_note})");
     }
+    let targets = targets(&b1);
+    for t in &targets {
+        println!("{t}");
+    }
+    if quick {
+        println!("(--quick: a 2 s horizon, one repetition; the ratios are not representative)");
+    }
 
     println!("\nB2: where a step's time goes (criterion, median)");
     let b2 = criterion(quick)?;
@@ -302,6 +383,7 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
         "b2": b2.iter().map(|(n, us)| serde_json::json!({"name": n, "us": us})).collect::<Vec<_>>(),
         "b3": b3.iter().map(|(j, n, w)| serde_json::json!({"jobs": j, "scenarios": n, "wall_s": w, "runs_per_s": *n as f64 / w})).collect::<Vec<_>>(),
         "note": original_note,
+        "targets": targets,
     });
     let path = out_dir.join("bench.json");
     std::fs::write(&path, serde_json::to_string_pretty(&json)?)?;
