@@ -13,7 +13,8 @@ use fmi2::slave::{Context, Model, ModelError, ModelInfo, Variable};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-/// The plant's whole state: everything an FMU state save must capture.
+/// The plant's whole state: everything an FMU state save must capture (the cached stepper is
+/// derived from the parameters).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Plant {
     /// `[theta, psi, dtheta, dpsi]` in rad, rad/s.
@@ -26,6 +27,18 @@ pub struct Plant {
     params: HelicopterParams,
     /// Integrator tolerances and step limits.
     settings: Settings,
+    /// The model and integrator, built from `params` and `settings` on the first step (both
+    /// are fixed after initialization; their setters drop it) instead of on every step. Not
+    /// part of a serialized FMU state: a deserialized instance rebuilds it.
+    #[serde(skip)]
+    stepper: Option<Stepper>,
+}
+
+/// What a step needs besides the state: the model and the integrator with its stage scratch.
+#[derive(Debug, Clone)]
+struct Stepper {
+    plant: Helicopter,
+    integrator: DormandPrince<4>,
 }
 
 /// The integrator parameters as FMU variables (a serializable mirror of
@@ -68,7 +81,22 @@ const RTOL_FLOOR: f64 = 100.0 * f64::EPSILON;
 const STATE: [&str; 4] = ["theta", "psi", "dtheta", "dpsi"];
 
 impl Plant {
+    /// Refuse a step with a non-finite input. One branch on the hot path; the message is
+    /// built out of line.
+    #[inline]
     fn check_finite(&self) -> Result<(), ModelError> {
+        let [vp, vy] = self.u;
+        let [tp, ty] = self.tau;
+        if (vp + vy + tp + ty).is_finite() {
+            // A sum of finite numbers can overflow to ±inf, so this is only a fast accept;
+            // the per-input check below decides when it fails.
+            return Ok(());
+        }
+        self.non_finite_input()
+    }
+
+    #[cold]
+    fn non_finite_input(&self) -> Result<(), ModelError> {
         let named = [("Vp", self.u[0]), ("Vy", self.u[1])]
             .into_iter()
             .chain([("tau_p", self.tau[0]), ("tau_y", self.tau[1])]);
@@ -82,6 +110,19 @@ impl Plant {
         }
         Ok(())
     }
+
+    /// The cached model and integrator, built on first use.
+    fn stepper(&mut self) -> Result<&mut Stepper, ModelError> {
+        if self.stepper.is_none() {
+            let integrator = DormandPrince::<4>::new(self.settings.integrator())
+                .map_err(|e| ModelError::error(e.to_string()))?;
+            self.stepper = Some(Stepper {
+                plant: Helicopter::new(self.params),
+                integrator,
+            });
+        }
+        Ok(self.stepper.as_mut().expect("built above"))
+    }
 }
 
 macro_rules! param {
@@ -89,7 +130,10 @@ macro_rules! param {
         Variable::real_parameter(
             $name,
             |m: &Plant| m.params.$field,
-            |m, v| m.params.$field = v,
+            |m, v| {
+                m.params.$field = v;
+                m.stepper = None;
+            },
         )
         .unit($unit)
         .describe($desc)
@@ -164,26 +208,38 @@ impl Model for Plant {
             Variable::real_parameter(
                 "max_step",
                 |m: &Plant| m.settings.max_step,
-                |m, v| m.settings.max_step = v,
+                |m, v| {
+                    m.settings.max_step = v;
+                    m.stepper = None;
+                },
             )
             .unit("s")
             .describe("Longest internal integration step"),
             Variable::real_parameter(
                 "rtol",
                 |m: &Plant| m.settings.rtol,
-                |m, v| m.settings.rtol = v,
+                |m, v| {
+                    m.settings.rtol = v;
+                    m.stepper = None;
+                },
             )
             .describe("Relative tolerance of the integrator"),
             Variable::real_parameter(
                 "atol",
                 |m: &Plant| m.settings.atol,
-                |m, v| m.settings.atol = v,
+                |m, v| {
+                    m.settings.atol = v;
+                    m.stepper = None;
+                },
             )
             .describe("Absolute tolerance of the integrator"),
             Variable::integer_parameter(
                 "max_internal_steps",
                 |m: &Plant| m.settings.max_internal_steps,
-                |m, v| m.settings.max_internal_steps = v,
+                |m, v| {
+                    m.settings.max_internal_steps = v;
+                    m.stepper = None;
+                },
             )
             .describe(
                 "Most internal steps one fmi2DoStep may take; a longer step is discarded \
@@ -199,6 +255,7 @@ impl Model for Plant {
             tau: [0.0; 2],
             params: HelicopterParams::default(),
             settings: Settings::default(),
+            stepper: None,
         }
     }
 
@@ -232,12 +289,11 @@ impl Model for Plant {
 
     fn do_step(&mut self, t: f64, h: f64, _ctx: &Context) -> Result<(), ModelError> {
         self.check_finite()?;
-        let plant = Helicopter::new(self.params);
-        let mut integrator = DormandPrince::<4>::new(self.settings.integrator())
-            .map_err(|e| ModelError::error(e.to_string()))?;
+        let (u, tau) = (self.u, self.tau);
         let mut x = self.x;
+        let Stepper { plant, integrator } = self.stepper()?;
         plant
-            .integrate(&mut integrator, t, &mut x, &self.u, &self.tau, h)
+            .integrate(integrator, t, &mut x, &u, &tau, h)
             .map_err(|e| ModelError::discard(format!("step from t = {t} by {h} s: {e}")))?;
         self.x = x;
         Ok(())

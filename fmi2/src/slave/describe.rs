@@ -1,6 +1,7 @@
 //! From a model's variable table to its `modelDescription.xml`, GUID and HTML documentation.
 
 use super::Model;
+use super::dispatch::Dispatch;
 use super::logger::LOG_CATEGORIES;
 use super::variable::{Access, Variable};
 use crate::model_description::write::{causality_str, format_real, variability_str};
@@ -31,6 +32,8 @@ pub struct ModelInfo {
 pub struct ModelMeta<M> {
     /// The variable table (value reference = index).
     pub variables: Vec<Variable<M>>,
+    /// Dense get/set tables derived from `variables`, for the hot calls.
+    pub dispatch: Dispatch<M>,
     /// The model description built from the table.
     pub description: ModelDescription,
     /// `modelDescription.xml` as a C string (exported for packaging).
@@ -48,6 +51,7 @@ impl<M: Model> ModelMeta<M> {
         let xml = crate::model_description::to_xml(&description);
         let html = documentation_html(&description);
         ModelMeta {
+            dispatch: Dispatch::build(&variables),
             variables,
             xml: CString::new(xml).expect("XML has no NUL"),
             html: CString::new(html).expect("HTML has no NUL"),

@@ -2,6 +2,7 @@
 //! ([`super::abi`]) converts pointers to slices and calls these methods; nothing here is unsafe.
 
 use super::describe::ModelMeta;
+use super::dispatch::{Dispatch, TypedDispatch};
 use super::fmu_state::{self, STATE_TAG, SavedState};
 use super::logger::{Context, Experiment, Logger, Severity};
 use super::state::{Call, InstanceState};
@@ -275,46 +276,66 @@ impl<M: Model> Instance<M> {
         Ok(Severity::Ok)
     }
 
-    /// `fmi2GetReal`.
-    pub fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> CallResult {
-        let worst = self.prepare_get("fmi2GetReal", vrs.len(), values.len())?;
+    /// Read `vrs` into `values` through the getters of one base type. Generic over the
+    /// numeric types: `fmi2GetReal`, `fmi2GetInteger` and `fmi2GetBoolean` differ only in it.
+    #[inline]
+    fn get_values<T: 'static>(
+        &mut self,
+        function: &'static str,
+        ty: BaseType,
+        table: impl Fn(&'static Dispatch<M>) -> &'static TypedDispatch<M, T>,
+        vrs: &[u32],
+        values: &mut [T],
+    ) -> CallResult {
+        let worst = self.prepare_get(function, vrs.len(), values.len())?;
+        let table = table(&self.meta.dispatch);
         for (vr, out) in vrs.iter().zip(values.iter_mut()) {
-            match self.variable(*vr, BaseType::Real, "fmi2GetReal")?.access {
-                Access::Real(get, _) => *out = get(&self.model),
-                _ => unreachable!("type checked by variable()"),
+            match table.getter(*vr) {
+                Some(get) => *out = get(&self.model),
+                None => return Err(self.refused_reference(function, *vr, ty)),
             }
         }
         Ok(worst)
+    }
+
+    /// `fmi2GetReal`.
+    pub fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> CallResult {
+        self.get_values("fmi2GetReal", BaseType::Real, |d| &d.real, vrs, values)
     }
 
     /// `fmi2GetInteger`.
     pub fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> CallResult {
-        let worst = self.prepare_get("fmi2GetInteger", vrs.len(), values.len())?;
-        for (vr, out) in vrs.iter().zip(values.iter_mut()) {
-            match self
-                .variable(*vr, BaseType::Integer, "fmi2GetInteger")?
-                .access
-            {
-                Access::Integer(get, _) => *out = get(&self.model),
-                _ => unreachable!("type checked by variable()"),
-            }
-        }
-        Ok(worst)
+        self.get_values(
+            "fmi2GetInteger",
+            BaseType::Integer,
+            |d| &d.integer,
+            vrs,
+            values,
+        )
     }
 
     /// `fmi2GetBoolean`.
     pub fn get_boolean(&mut self, vrs: &[u32], values: &mut [bool]) -> CallResult {
-        let worst = self.prepare_get("fmi2GetBoolean", vrs.len(), values.len())?;
-        for (vr, out) in vrs.iter().zip(values.iter_mut()) {
-            match self
-                .variable(*vr, BaseType::Boolean, "fmi2GetBoolean")?
-                .access
-            {
-                Access::Boolean(get, _) => *out = get(&self.model),
-                _ => unreachable!("type checked by variable()"),
-            }
+        self.get_values(
+            "fmi2GetBoolean",
+            BaseType::Boolean,
+            |d| &d.boolean,
+            vrs,
+            values,
+        )
+    }
+
+    /// Why the dispatch tables refused `vr`: unknown, of another type, or not settable now.
+    #[cold]
+    #[inline(never)]
+    fn refused_reference(&self, function: &str, vr: u32, ty: BaseType) -> Failure {
+        match self.variable(vr, ty, function) {
+            Err(f) => f,
+            Ok(v) => Failure::reject(format!(
+                "{function}: {} ({:?} {:?}) may not be set in state {}",
+                v.name, v.causality, v.variability, self.state
+            )),
         }
-        Ok(worst)
     }
 
     /// `fmi2GetString`: the returned strings stay valid until the next `fmi2GetString`.
@@ -344,7 +365,8 @@ impl<M: Model> Instance<M> {
         }
     }
 
-    /// Check every value reference before setting any, so a refused call changes nothing.
+    /// Check every value reference before setting any, so a refused call changes nothing
+    /// (the string path; the numeric types go through [`Self::set_values`]).
     fn check_settable(
         &self,
         function: &str,
@@ -352,67 +374,105 @@ impl<M: Model> Instance<M> {
         n_values: usize,
         ty: BaseType,
     ) -> Result<(), Failure> {
-        self.check(Call::Set, function)?;
-        if vrs.len() != n_values {
-            return Err(Failure::reject(format!(
-                "{function}: {} value references but {n_values} values",
-                vrs.len()
-            )));
-        }
+        self.check_set_call(function, vrs.len(), n_values)?;
         let phase = self.set_phase();
         for vr in vrs {
             let v = self.variable(*vr, ty, function)?;
             if !v.settable(phase) {
-                return Err(Failure::reject(format!(
-                    "{function}: {} ({:?} {:?}) may not be set in state {}",
-                    v.name, v.causality, v.variability, self.state
-                )));
+                return Err(self.refused_reference(function, *vr, ty));
             }
         }
         Ok(())
     }
 
-    /// `fmi2SetReal`. A non-finite value is stored (the model reports it when it uses it) and
-    /// logged as a warning.
-    pub fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> CallResult {
-        self.check_settable("fmi2SetReal", vrs, values.len(), BaseType::Real)?;
+    fn check_set_call(&self, function: &str, n_vr: usize, n_values: usize) -> Result<(), Failure> {
+        self.check(Call::Set, function)?;
+        if n_vr != n_values {
+            return Err(Failure::reject(format!(
+                "{function}: {n_vr} value references but {n_values} values"
+            )));
+        }
+        Ok(())
+    }
+
+    /// Set `vrs` to `values` through the setters of one base type allowed in the current
+    /// phase. Every value reference is checked before any is set, so a refused call changes
+    /// nothing. A value `suspicious` flags (a non-finite Real) is stored and logged as a
+    /// warning: the model reports it when it uses it.
+    #[inline]
+    fn set_values<T: Copy + std::fmt::Display + 'static>(
+        &mut self,
+        function: &'static str,
+        ty: BaseType,
+        table: impl Fn(&'static Dispatch<M>) -> &'static TypedDispatch<M, T>,
+        vrs: &[u32],
+        values: &[T],
+        suspicious: impl Fn(T) -> bool,
+    ) -> CallResult {
+        self.check_set_call(function, vrs.len(), values.len())?;
+        let phase = self.set_phase();
+        let table = table(&self.meta.dispatch);
+        if let Some(vr) = vrs.iter().find(|vr| table.setter(phase, **vr).is_none()) {
+            return Err(self.refused_reference(function, *vr, ty));
+        }
         let mut worst = Severity::Ok;
         for (vr, value) in vrs.iter().zip(values) {
-            let v = &self.meta.variables[*vr as usize];
-            if !value.is_finite() {
+            if suspicious(*value) {
                 worst = Severity::Warning;
-                self.logger.log(
-                    Severity::Warning,
-                    &format!("fmi2SetReal: {} = {value} is not finite", v.name),
-                );
+                self.warn_value(function, *vr, value);
             }
-            if let Access::Real(_, Some(set)) = v.access {
+            if let Some(set) = table.setter(phase, *vr) {
                 set(&mut self.model, *value);
             }
         }
         Ok(worst)
     }
 
+    #[cold]
+    #[inline(never)]
+    fn warn_value(&self, function: &str, vr: u32, value: &dyn std::fmt::Display) {
+        let name = &self.meta.variables[vr as usize].name;
+        self.logger.log(
+            Severity::Warning,
+            &format!("{function}: {name} = {value} is not finite"),
+        );
+    }
+
+    /// `fmi2SetReal`. A non-finite value is stored (the model reports it when it uses it) and
+    /// logged as a warning.
+    pub fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> CallResult {
+        self.set_values(
+            "fmi2SetReal",
+            BaseType::Real,
+            |d| &d.real,
+            vrs,
+            values,
+            |v| !v.is_finite(),
+        )
+    }
+
     /// `fmi2SetInteger`.
     pub fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> CallResult {
-        self.check_settable("fmi2SetInteger", vrs, values.len(), BaseType::Integer)?;
-        for (vr, value) in vrs.iter().zip(values) {
-            if let Access::Integer(_, Some(set)) = self.meta.variables[*vr as usize].access {
-                set(&mut self.model, *value);
-            }
-        }
-        Ok(Severity::Ok)
+        self.set_values(
+            "fmi2SetInteger",
+            BaseType::Integer,
+            |d| &d.integer,
+            vrs,
+            values,
+            |_| false,
+        )
     }
 
     /// `fmi2SetBoolean`.
     pub fn set_boolean(&mut self, vrs: &[u32], values: &[bool]) -> CallResult {
-        self.check_settable("fmi2SetBoolean", vrs, values.len(), BaseType::Boolean)?;
-        for (vr, value) in vrs.iter().zip(values) {
-            if let Access::Boolean(_, Some(set)) = self.meta.variables[*vr as usize].access {
-                set(&mut self.model, *value);
-            }
-        }
-        Ok(Severity::Ok)
+        self.set_values(
+            "fmi2SetBoolean",
+            BaseType::Boolean,
+            |d| &d.boolean,
+            vrs,
+            values,
+            |_| false,
+        )
     }
 
     /// `fmi2SetString`.

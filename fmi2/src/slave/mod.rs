@@ -12,6 +12,7 @@
 
 pub mod abi;
 pub mod describe;
+pub mod dispatch;
 mod export;
 pub mod fmu_state;
 pub mod instance;
