@@ -489,27 +489,37 @@ impl<M: Model> Instance<M> {
     /// `fmi2DoStep` from `t` by `h`.
     pub fn do_step(&mut self, t: f64, h: f64) -> CallResult {
         self.check(Call::DoStep, "fmi2DoStep")?;
-        if h.is_nan() || h <= 0.0 || !h.is_finite() {
-            return Err(Failure::reject(format!(
-                "fmi2DoStep: communicationStepSize = {h} must be finite and > 0"
-            )));
-        }
-        if !t.is_finite() {
-            return Err(Failure::reject(format!(
-                "fmi2DoStep: currentCommunicationPoint = {t} is not finite"
-            )));
-        }
-        let scale = 1.0f64.max(t.abs()).max(self.time.abs());
-        if (t - self.time).abs() > TIME_TOLERANCE * scale {
-            return Err(Failure::reject(format!(
-                "fmi2DoStep: currentCommunicationPoint = {t} differs from the FMU's time {} \
-                 (restore an FMU state to step from another time)",
-                self.time
-            )));
+        // Two comparisons each (NaN fails every comparison); the messages are built out of line.
+        let h_ok = h > 0.0 && h < f64::INFINITY;
+        let t_ok = t.abs() < f64::INFINITY;
+        let scale = t.abs().max(self.time.abs()).max(1.0);
+        if !(h_ok && t_ok) || (t - self.time).abs() > TIME_TOLERANCE * scale {
+            return Err(self.refused_step(t, h));
         }
         let ((), worst) = self.run_model(|m, ctx| m.do_step(t, h, ctx))?;
         self.time = t + h;
         Ok(worst)
+    }
+
+    /// Why [`Self::do_step`] refused `(t, h)`.
+    #[cold]
+    #[inline(never)]
+    fn refused_step(&self, t: f64, h: f64) -> Failure {
+        if !(h > 0.0 && h < f64::INFINITY) {
+            Failure::reject(format!(
+                "fmi2DoStep: communicationStepSize = {h} must be finite and > 0"
+            ))
+        } else if !t.is_finite() {
+            Failure::reject(format!(
+                "fmi2DoStep: currentCommunicationPoint = {t} is not finite"
+            ))
+        } else {
+            Failure::reject(format!(
+                "fmi2DoStep: currentCommunicationPoint = {t} differs from the FMU's time {} \
+                 (restore an FMU state to step from another time)",
+                self.time
+            ))
+        }
     }
 
     /// `fmi2GetRealStatus(fmi2LastSuccessfulTime)`.
