@@ -5,6 +5,23 @@
 //! xtask` can call them without a process. Errors are `anyhow` here (the CLI edge); an error
 //! whose root is a [`UsageError`] (or a usage-kind [`LoadError`]) exits with code 2.
 
+/// `println!` that returns the write error instead of panicking: output into a closed pipe
+/// (`orchestrator … | head`) ends the command quietly (see `main.rs`), never with a panic.
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout(), $($arg)*)
+    }};
+}
+
+/// `print!` counterpart of [`say!`].
+macro_rules! say_raw {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        write!(std::io::stdout(), $($arg)*)
+    }};
+}
+
 use std::fmt;
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
@@ -354,9 +371,9 @@ pub fn execute(cli: &Cli) -> Result<()> {
         Command::Compare(a) => compare(a).map(|_| ()),
         Command::PackSsp(a) => {
             let r = ssp::pack_ssp(&a.ssd, &a.fmus, &a.out)?;
-            println!("wrote {}", r.output.display());
+            say!("wrote {}", r.output.display())?;
             for (c, f, e) in &r.fmus {
-                println!("  {c}: {} → {e}", f.display());
+                say!("  {c}: {} → {e}", f.display())?;
             }
             Ok(())
         }
@@ -507,13 +524,13 @@ pub fn run(a: &RunArgs) -> Result<RunReport> {
                 (summary.wall_time - summary.loop_time).as_secs_f64(),
                 total_time.as_secs_f64()
             );
-            println!(
+            say!(
                 "{}: {} steps in {:.3} s → {}",
                 a.path.display(),
                 summary.steps,
                 summary.wall_time.as_secs_f64(),
                 a.output.display()
-            );
+            )?;
             if let Some(path) = &a.timing_json {
                 let json = serde_json::json!({
                     "steps": summary.steps,
@@ -920,13 +937,13 @@ pub fn compare(a: &CompareArgs) -> Result<CompareReport> {
         )?);
     }
     let table = metrics_table(&runs[0].metrics, &runs[1].metrics);
-    print!("{table}");
-    println!("\nwrote:");
+    say_raw!("{table}")?;
+    say!("\nwrote:")?;
     for f in &files {
-        println!("  {}", f.display());
+        say!("  {}", f.display())?;
     }
     let wall_time = started.elapsed();
-    println!("compare took {:.2} s", wall_time.as_secs_f64());
+    say!("compare took {:.2} s", wall_time.as_secs_f64())?;
     Ok(CompareReport {
         runs,
         files,
@@ -1064,7 +1081,7 @@ pub fn sweep(a: &SweepArgs) -> Result<SweepReport> {
     let run_time = run_started.elapsed();
     sweep::write_summary(&summary, &table.columns, &outcomes)?;
     let failed = outcomes.iter().filter(|o| o.result.is_err()).count();
-    println!(
+    say!(
         "{}: {} scenario(s){} in {:.2} s ({:.2} runs/s on {} worker(s)): {} ok, {failed} failed \
          → {}",
         a.scenarios.display(),
@@ -1075,7 +1092,7 @@ pub fn sweep(a: &SweepArgs) -> Result<SweepReport> {
         workers,
         outcomes.len() - failed,
         summary.display()
-    );
+    )?;
     if failed > 0 {
         for o in outcomes.iter().filter(|o| o.result.is_err()).take(5) {
             if let Err(e) = &o.result {
@@ -1103,13 +1120,13 @@ pub fn merge(a: &MergeArgs) -> Result<sweep::MergeReport> {
         .map(sweep::ScenarioTable::read)
         .transpose()?;
     let r = sweep::merge(&a.summaries, &a.out, expected.as_ref())?;
-    println!(
+    say!(
         "merged {} summaries: {} scenario(s), {} failed → {}",
         a.summaries.len(),
         r.scenarios,
         r.failed,
         a.out.display()
-    );
+    )?;
     Ok(r)
 }
 
@@ -1130,9 +1147,11 @@ pub fn montecarlo(a: &MonteCarloArgs) -> Result<()> {
             }
             std::fs::write(path, text)
                 .with_context(|| format!("cannot write {}", path.display()))?;
-            println!("wrote {} scenarios to {}", a.n, path.display());
+            say!("wrote {} scenarios to {}", a.n, path.display())?;
         }
-        None => print!("{text}"),
+        None => {
+            say_raw!("{text}")?;
+        }
     }
     Ok(())
 }

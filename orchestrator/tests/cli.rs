@@ -751,3 +751,25 @@ fn a_packed_ssp_runs_like_its_ssd_and_jacobi_differs_from_gauss_seidel() {
     // outputs, which equal the Gauss–Seidel ones at t_0.
     assert_eq!(gs[0], jac[0]);
 }
+
+#[test]
+fn output_into_a_closed_pipe_ends_quietly_without_a_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_csv = dir.path().join("out.csv");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_orchestrator"))
+        .arg("run")
+        .arg(system())
+        .args(["--stop-time", "0.05", "--output"])
+        .arg(&out_csv)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Close the read end before the run prints its summary line: that write gets EPIPE.
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let stderr = text(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(out.status.success(), "{:?}: {stderr}", out.status);
+    assert_eq!(csv(&out_csv).1.len(), 51, "the results are complete");
+}
