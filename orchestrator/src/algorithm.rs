@@ -30,7 +30,7 @@ use fmi2::model_description::{BaseType, Causality};
 
 use crate::observer::{Column, Grid, Observer};
 use crate::slave::{
-    ModelInfo, Slave, SlaveError, Value, VariableInfo, base_type_name, causality_name,
+    ModelInfo, Slave, SlaveError, SlaveResult, Value, VariableInfo, base_type_name, causality_name,
 };
 
 /// Order in which the master exchanges values.
@@ -461,22 +461,23 @@ impl SystemBuilder {
         };
         let mut buffers = Buffers::default();
         let all: Vec<usize> = (0..self.connections.len()).collect();
-        let init_stages: Vec<Stage> = match &order {
+        let mut init_stages: Vec<Stage> = match &order {
             Order::Staged(stages) => stages
                 .iter()
                 .map(|s| Stage::new(&self, s, &mut buffers))
                 .collect(),
             Order::Cyclic => vec![Stage::new(&self, &all, &mut buffers)],
         };
-        let step_stages = match algorithm {
+        let mut step_stages = match algorithm {
             Algorithm::GaussSeidel => None,
             Algorithm::Jacobi => Some(Stage::new(&self, &all, &mut buffers)),
         };
-        let exchange_stages: Vec<&Stage> = match &step_stages {
+        let jacobi = step_stages.is_some();
+        let mut exchange_stages: Vec<&mut Stage> = match &mut step_stages {
             Some(j) => vec![j],
-            None => init_stages.iter().collect(),
+            None => init_stages.iter_mut().collect(),
         };
-        let record = RecordPlan::new(&self, &recorded, &exchange_stages, step_stages.is_some());
+        let record = RecordPlan::new(&self, &recorded, &mut exchange_stages, jacobi, &mut buffers);
         let columns = recorded
             .iter()
             .map(|&r| Column {
@@ -638,6 +639,17 @@ struct Batch {
     ty: BaseType,
     vrs: Vec<u32>,
     offset: usize,
+    /// For a get: the same get extended by recorded outputs of the component, used at the
+    /// communication points where a row is recorded (one FMI call instead of two).
+    wide: Option<WideGet>,
+}
+
+/// A get batch's value references followed by recorded-only outputs, read into their own
+/// region of the exchange buffers; the first `vrs.len()` of the batch are then copied to the
+/// batch's usual region.
+struct WideGet {
+    vrs: Vec<u32>,
+    offset: usize,
 }
 
 /// Connections exchanged together: every get, then every set.
@@ -672,6 +684,7 @@ impl Stage {
                         ty,
                         vrs: Vec::new(),
                         offset: 0,
+                        wide: None,
                     });
                     batches.len() - 1
                 }
@@ -760,55 +773,124 @@ fn exchanged(sys: &SystemBuilder, stages: &[&Stage], jacobi: bool, r: VarRef) ->
     None
 }
 
+/// The exchange get batch, `(stage, batch)`, that can also read a recorded output of
+/// component `c` and type `ty`: one whose values are still valid at record time. Gauss–Seidel:
+/// no set to any input of `c` in that stage (sets follow the gets) or a later one (conservative:
+/// feedthrough or not). Jacobi: any (the row is recorded between the gets and the sets).
+fn piggyback_batch(
+    stages: &[&Stage],
+    jacobi: bool,
+    c: usize,
+    ty: BaseType,
+) -> Option<(usize, usize)> {
+    stages.iter().enumerate().find_map(|(s, stage)| {
+        let b = stage
+            .gets
+            .iter()
+            .position(|b| b.component == c && b.ty == ty)?;
+        let set_later = !jacobi
+            && stages[s..]
+                .iter()
+                .any(|st| st.targets.iter().any(|t| t.component == c));
+        (!set_later).then_some((s, b))
+    })
+}
+
+/// Where the plan takes one recorded value from, before the buffers are laid out.
+enum Slot {
+    /// Read by the exchange anyway.
+    Exchanged(Source),
+    /// Appended to the exchange get `extensions[e]`, at position `j` of its extra values.
+    Piggyback(usize, usize),
+    /// The plan's own get: batch and position.
+    Own(usize, usize),
+}
+
 impl RecordPlan {
     /// Plan the gets of `recorded`, reusing the values the exchange already read (see
-    /// [`exchanged`]) so that no variable is read twice per communication point.
+    /// [`exchanged`]) so that no variable is read twice per communication point, and
+    /// appending the others to an exchange get of the same component where their values are
+    /// valid at record time (see [`piggyback_batch`]), so that recording a row costs no FMI
+    /// call of its own. The extended gets are laid out at the end of `buffers`.
     fn new(
         sys: &SystemBuilder,
         recorded: &[VarRef],
-        stages: &[&Stage],
+        stages: &mut [&mut Stage],
         jacobi: bool,
+        buffers: &mut Buffers,
     ) -> RecordPlan {
         let mut batches: Vec<Batch> = Vec::new();
+        // (stage, batch, extra value references) of each extended exchange get.
+        let mut extensions: Vec<(usize, usize, Vec<u32>)> = Vec::new();
         let mut at = Vec::new();
-        for &r in recorded {
-            if let Some(src) = exchanged(sys, stages, jacobi, r) {
-                at.push(Err(src));
-                continue;
-            }
-            let ty = sys.var(r).base_type;
-            let b = match batches
-                .iter()
-                .position(|b| b.component == r.component && b.ty == ty)
-            {
-                Some(b) => b,
-                None => {
-                    batches.push(Batch {
-                        component: r.component,
-                        ty,
-                        vrs: Vec::new(),
-                        offset: 0,
-                    });
-                    batches.len() - 1
+        {
+            let view: Vec<&Stage> = stages.iter().map(|s| &**s).collect();
+            for &r in recorded {
+                if let Some(src) = exchanged(sys, &view, jacobi, r) {
+                    at.push(Slot::Exchanged(src));
+                    continue;
                 }
-            };
-            batches[b].vrs.push(sys.var(r).value_reference);
-            at.push(Ok((b, batches[b].vrs.len() - 1)));
+                let ty = sys.var(r).base_type;
+                let vr = sys.var(r).value_reference;
+                if let Some((st, b)) = piggyback_batch(&view, jacobi, r.component, ty) {
+                    let e = match extensions.iter().position(|x| (x.0, x.1) == (st, b)) {
+                        Some(e) => e,
+                        None => {
+                            extensions.push((st, b, Vec::new()));
+                            extensions.len() - 1
+                        }
+                    };
+                    extensions[e].2.push(vr);
+                    at.push(Slot::Piggyback(e, extensions[e].2.len() - 1));
+                    continue;
+                }
+                let b = match batches
+                    .iter()
+                    .position(|b| b.component == r.component && b.ty == ty)
+                {
+                    Some(b) => b,
+                    None => {
+                        batches.push(Batch {
+                            component: r.component,
+                            ty,
+                            vrs: Vec::new(),
+                            offset: 0,
+                            wide: None,
+                        });
+                        batches.len() - 1
+                    }
+                };
+                batches[b].vrs.push(vr);
+                at.push(Slot::Own(b, batches[b].vrs.len() - 1));
+            }
         }
-        let mut buffers = Buffers::default();
+        // Lay out the extended gets: (type, offset of the first extra value) per extension.
+        let extra_at: Vec<(BaseType, usize)> = extensions
+            .into_iter()
+            .map(|(st, b, extra)| {
+                let batch = &mut stages[st].gets[b];
+                let n = batch.vrs.len();
+                let vrs: Vec<u32> = batch.vrs.iter().chain(&extra).copied().collect();
+                let offset = buffers.alloc(batch.ty, vrs.len());
+                batch.wide = Some(WideGet { vrs, offset });
+                (batch.ty, offset + n)
+            })
+            .collect();
+        let mut own = Buffers::default();
         for b in &mut batches {
-            b.offset = buffers.alloc(b.ty, b.vrs.len());
+            b.offset = own.alloc(b.ty, b.vrs.len());
         }
         let columns = at
             .iter()
             .map(|a| match *a {
-                Ok((b, i)) => Source::Own(batches[b].ty, batches[b].offset + i),
-                Err(src) => src,
+                Slot::Own(b, i) => Source::Own(batches[b].ty, batches[b].offset + i),
+                Slot::Piggyback(e, j) => Source::Exchanged(extra_at[e].0, extra_at[e].1 + j),
+                Slot::Exchanged(src) => src,
             })
             .collect();
         RecordPlan {
             batches,
-            buffers,
+            buffers: own,
             columns,
             row: vec![0.0; recorded.len()],
         }
@@ -881,6 +963,25 @@ fn fail(
     }
 }
 
+/// One typed get of `vrs` into `buffers` from `offset` on.
+fn get_into(
+    s: &mut dyn Slave,
+    ty: BaseType,
+    vrs: &[u32],
+    buffers: &mut Buffers,
+    offset: usize,
+) -> SlaveResult {
+    let n = vrs.len();
+    match ty {
+        BaseType::Real => s.get_real(vrs, &mut buffers.real[offset..offset + n]),
+        BaseType::Integer => s.get_integer(vrs, &mut buffers.integer[offset..offset + n]),
+        BaseType::Boolean => s.get_boolean(vrs, &mut buffers.boolean[offset..offset + n]),
+        BaseType::String => Ok(()),
+    }
+}
+
+/// The gets of `stage` (with `recording`, the extended ones that also read the recorded
+/// outputs), the copies from outputs to inputs, then its sets.
 fn exchange(
     components: &mut [Component],
     buffers: &mut Buffers,
@@ -888,22 +989,32 @@ fn exchange(
     time: f64,
     gets: bool,
     sets: bool,
+    recording: bool,
 ) -> Result<(), MasterError> {
     if gets {
         for b in &stage.gets {
-            let s = &mut components[b.component].slave;
-            let n = b.vrs.len();
-            let r = match b.ty {
-                BaseType::Real => s.get_real(&b.vrs, &mut buffers.real[b.offset..b.offset + n]),
-                BaseType::Integer => {
-                    s.get_integer(&b.vrs, &mut buffers.integer[b.offset..b.offset + n])
+            let s = components[b.component].slave.as_mut();
+            match &b.wide {
+                Some(w) if recording => {
+                    get_into(s, b.ty, &w.vrs, buffers, w.offset).map_err(fail(
+                        components,
+                        b.component,
+                        time,
+                    ))?;
+                    let (from, n) = (w.offset, b.vrs.len());
+                    match b.ty {
+                        BaseType::Real => buffers.real.copy_within(from..from + n, b.offset),
+                        BaseType::Integer => buffers.integer.copy_within(from..from + n, b.offset),
+                        BaseType::Boolean => buffers.boolean.copy_within(from..from + n, b.offset),
+                        BaseType::String => {}
+                    }
                 }
-                BaseType::Boolean => {
-                    s.get_boolean(&b.vrs, &mut buffers.boolean[b.offset..b.offset + n])
-                }
-                BaseType::String => Ok(()),
-            };
-            r.map_err(fail(components, b.component, time))?;
+                _ => get_into(s, b.ty, &b.vrs, buffers, b.offset).map_err(fail(
+                    components,
+                    b.component,
+                    time,
+                ))?,
+            }
         }
         for &(ty, from, to) in &stage.copies {
             match ty {
@@ -1114,6 +1225,7 @@ impl Master {
         time: f64,
         observers: &mut [&mut dyn Observer],
     ) -> Result<(), MasterError> {
+        let recording = observers.iter().any(|o| o.wants(k));
         match &self.jacobi {
             None => {
                 for stage in &self.stages {
@@ -1124,6 +1236,7 @@ impl Master {
                         time,
                         true,
                         true,
+                        recording,
                     )?;
                 }
                 self.record(k, time, observers)
@@ -1136,6 +1249,7 @@ impl Master {
                     time,
                     true,
                     false,
+                    recording,
                 )?;
                 self.record(k, time, observers)?;
                 let stage = self.jacobi.as_ref().expect("jacobi stage");
@@ -1146,6 +1260,7 @@ impl Master {
                     time,
                     false,
                     true,
+                    false,
                 )
             }
         }
@@ -1198,6 +1313,7 @@ impl Master {
                 t0,
                 true,
                 true,
+                false,
             )?;
         }
         for c in 0..self.components.len() {

@@ -534,3 +534,87 @@ fn the_background_csv_writer_writes_what_the_csv_writer_writes() {
         assert!(e.to_string().to_lowercase().contains("space"), "{e}");
     }
 }
+
+/// The controller with a recorded-only output `y = 3·x_in` (not connected anywhere).
+fn controller_with_monitor(log: &CallLog) -> MockSlave {
+    MockSlave::builder("ctrl")
+        .input("x_in", 0.0)
+        .output("u", Some(&["x_in"]))
+        .output("y", Some(&["x_in"]))
+        .parameter("gain", Value::Real(K))
+        .build(
+            log,
+            |r| {
+                r[1] = -r[3] * r[0];
+                r[2] = 3.0 * r[0];
+            },
+            |_, _, _| {},
+        )
+}
+
+/// The FMI calls of each communication point k ≥ 1 (between two controller steps).
+fn calls_between_steps(log: &CallLog, h: f64, n: u64) -> Vec<Vec<String>> {
+    let calls = log.borrow();
+    let step = |k: u64| {
+        let label = format!("ctrl:fmi2DoStep({:?},{h:?})", k as f64 * h);
+        calls.iter().position(|c| *c == label).unwrap()
+    };
+    (1..n)
+        .map(|k| calls[step(k - 1) + 1..step(k)].to_vec())
+        .collect()
+}
+
+#[test]
+fn a_recorded_output_rides_on_the_exchange_get_of_its_component() {
+    for alg in [Algorithm::GaussSeidel, Algorithm::Jacobi] {
+        for interval in [1u64, 3] {
+            let log = new_log();
+            let mut b = SystemBuilder::new();
+            b.add_component("plant", Box::new(plant(&log, "plant")))
+                .unwrap();
+            b.add_component("ctrl", Box::new(controller_with_monitor(&log)))
+                .unwrap();
+            b.connect("plant", "x", "ctrl", "x_in").unwrap();
+            b.connect("ctrl", "u", "plant", "u").unwrap();
+            let mut master = b.build(alg).unwrap();
+            let mut ts = TimeSeries::every(interval);
+            let (h, n) = (0.1, 7u64);
+            master
+                .run(&experiment(h * n as f64, h), &mut [&mut ts])
+                .unwrap();
+            assert_eq!(ts.labels, ["plant.x", "ctrl.u", "ctrl.y"]);
+            for (i, calls) in calls_between_steps(&log, h, n).iter().enumerate() {
+                let k = i as u64 + 1;
+                let ctrl_gets: Vec<&String> = calls
+                    .iter()
+                    .filter(|c| c.starts_with("ctrl:fmi2GetReal"))
+                    .collect();
+                // One get of the controller per point: with y appended where a row is recorded.
+                let want = if k.is_multiple_of(interval) {
+                    "ctrl:fmi2GetReal(u,y)"
+                } else {
+                    "ctrl:fmi2GetReal(u)"
+                };
+                assert_eq!(
+                    ctrl_gets,
+                    [want],
+                    "{alg:?}, every {interval}, k = {k}: {calls:?}"
+                );
+            }
+            // The recorded y is the one valid at the point: 3·x_in with x_in = plant.x (GS)
+            // or the plant's x one step earlier (Jacobi's delay).
+            for r in 0..ts.len() {
+                let row = ts.row(r);
+                let x_in = match alg {
+                    Algorithm::GaussSeidel => row[0],
+                    Algorithm::Jacobi => -row[1] / K,
+                };
+                assert_eq!(
+                    row[2],
+                    3.0 * x_in,
+                    "{alg:?}, every {interval}, row {r}: {row:?}"
+                );
+            }
+        }
+    }
+}
