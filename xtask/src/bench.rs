@@ -176,6 +176,14 @@ fn targets(b1: &[Sample]) -> Vec<String> {
     };
     if let Some(floor) = find("in-process floor") {
         line("time / floor", orchestrated / floor, 1.2, false);
+        if let Some(silent) = find("orchestrator, no per-step") {
+            line(
+                "(no per-step output) time / floor",
+                silent / floor,
+                1.2,
+                false,
+            );
+        }
     }
     if let Some(fmpy) = find("fmpy master") {
         line(
@@ -229,6 +237,12 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
             steps,
         },
         Sample {
+            name: "orchestrator, no per-step output",
+            note: "loop only (--timing-json), one CSV row at the stop time",
+            walls: Vec::new(),
+            steps,
+        },
+        Sample {
             name: "orchestrator CLI, end to end",
             note: "process: unzip, load, init, loop, CSV",
             walls: Vec::new(),
@@ -273,10 +287,33 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
         b1[1]
             .walls
             .push(t["loop_s"].as_f64().context("timing JSON has no loop_s")?);
-        b1[2].walls.push(w);
+        b1[3].walls.push(w);
+        // The same run recording only the final row: the co-simulation without result output.
+        output(
+            Command::new(&orch_bin)
+                .arg("-q")
+                .arg("run")
+                .arg(&system)
+                .args([
+                    "--stop-time",
+                    &stop_time.to_string(),
+                    "--step-size",
+                    "0.001",
+                    "--output-interval",
+                    &stop_time.to_string(),
+                ])
+                .arg("--output")
+                .arg(out_dir.join("orchestrator-final-row.csv"))
+                .arg("--timing-json")
+                .arg(&timing),
+        )?;
+        let t: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&timing)?)?;
+        b1[2]
+            .walls
+            .push(t["loop_s"].as_f64().context("timing JSON has no loop_s")?);
         let out = output(Command::new(&python).args(["-c", &fmpy_timer]))?;
         let v: serde_json::Value = serde_json::from_str(out.trim())?;
-        b1[3].walls.push(
+        b1[4].walls.push(
             v["wall_s"]
                 .as_f64()
                 .context("fmpy timer printed no wall_s")?,

@@ -43,8 +43,9 @@ enum Cmd {
         /// Short horizon and one repetition (what the test suite runs).
         #[arg(long)]
         quick: bool,
-        /// Repetitions of each B1 measurement.
-        #[arg(long, default_value_t = 5)]
+        /// Repetitions of each B1 measurement (the runs take 20–250 ms, so the median of
+        /// several is needed on a shared machine).
+        #[arg(long, default_value_t = 9)]
         repetitions: usize,
     },
     /// Run every test: cargo tests, the rust-fmi importer cross-check (needs libclang-dev), then

@@ -43,6 +43,7 @@ fn panic_message(payload: &(dyn Any + Send)) -> String {
 ///
 /// # Safety
 /// `c` must be null or a pointer returned by [`instantiate`] for the same `M` and not yet freed.
+#[inline(always)]
 unsafe fn with_instance<M: Model>(
     c: fmi2Component,
     function: &'static str,
@@ -67,29 +68,49 @@ unsafe fn with_instance<M: Model>(
     }
     match catch_unwind(AssertUnwindSafe(|| f(inst))) {
         Ok(Ok(severity)) => severity.status(),
-        Ok(Err(failure)) => {
-            let message = if failure.message.starts_with(function) {
-                failure.message.clone()
-            } else {
-                format!("{function}: {}", failure.message)
-            };
-            inst.logger().log(failure.severity, &message);
-            inst.apply_failure(&failure, call);
-            failure.severity.status()
-        }
-        Err(payload) => {
-            inst.set_fatal();
-            inst.logger().log(
-                Severity::Fatal,
-                &format!(
-                    "{function}: internal error (panic): {}; the instance is unusable, \
-                     call fmi2Reset or fmi2FreeInstance",
-                    panic_message(payload.as_ref())
-                ),
-            );
-            fmi2Status::fmi2Fatal
-        }
+        Ok(Err(failure)) => report_failure(inst, function, &failure, call),
+        Err(payload) => report_panic(inst, function, payload.as_ref()),
     }
+}
+
+/// Log a failed call and move the instance to the state it implies (out of line: the inlined
+/// [`with_instance`] stays small on the path every successful call takes).
+#[cold]
+#[inline(never)]
+fn report_failure<M: Model>(
+    inst: &mut Instance<M>,
+    function: &str,
+    failure: &Failure,
+    call: Call,
+) -> fmi2Status {
+    let message = if failure.message.starts_with(function) {
+        failure.message.clone()
+    } else {
+        format!("{function}: {}", failure.message)
+    };
+    inst.logger().log(failure.severity, &message);
+    inst.apply_failure(failure, call);
+    failure.severity.status()
+}
+
+/// Log a caught panic and make the instance Fatal.
+#[cold]
+#[inline(never)]
+fn report_panic<M: Model>(
+    inst: &mut Instance<M>,
+    function: &str,
+    payload: &(dyn Any + Send),
+) -> fmi2Status {
+    inst.set_fatal();
+    inst.logger().log(
+        Severity::Fatal,
+        &format!(
+            "{function}: internal error (panic): {}; the instance is unusable, \
+             call fmi2Reset or fmi2FreeInstance",
+            panic_message(payload)
+        ),
+    );
+    fmi2Status::fmi2Fatal
 }
 
 /// Turn a C string into Rust text (lossy), `None` for NULL.

@@ -77,7 +77,10 @@ pub struct Logger {
     environment: fmi2ComponentEnvironment,
     instance_name: CString,
     logging_on: bool,
-    enabled: Vec<bool>,
+    enabled: [bool; LOG_CATEGORIES.len()],
+    /// `logging_on && enabled[LOG_CALLS] && callback.is_some()`, kept up to date by
+    /// [`Self::set_debug_logging`]: asked on every FMI call.
+    trace_calls: bool,
 }
 
 // SAFETY: the environment pointer is only passed back to the host's own callback, on whatever
@@ -97,7 +100,8 @@ impl Logger {
             environment,
             instance_name: to_cstring(instance_name),
             logging_on,
-            enabled: vec![true; LOG_CATEGORIES.len()],
+            enabled: [true; LOG_CATEGORIES.len()],
+            trace_calls: logging_on && callback.is_some(),
         }
     }
 
@@ -111,12 +115,13 @@ impl Logger {
     pub fn set_debug_logging(&mut self, on: bool, categories: &[String]) -> Vec<String> {
         if categories.is_empty() {
             self.logging_on = on;
-            self.enabled.iter_mut().for_each(|e| *e = true);
+            self.enabled = [true; LOG_CATEGORIES.len()];
+            self.update_trace_calls();
             return Vec::new();
         }
         if on && !self.logging_on {
             // Turning debug logging on for named categories: only those.
-            self.enabled.iter_mut().for_each(|e| *e = false);
+            self.enabled = [false; LOG_CATEGORIES.len()];
         }
         let mut unknown = Vec::new();
         for c in categories {
@@ -126,7 +131,12 @@ impl Logger {
             }
         }
         self.logging_on = self.enabled.iter().any(|&e| e) && (on || self.logging_on);
+        self.update_trace_calls();
         unknown
+    }
+
+    fn update_trace_calls(&mut self) {
+        self.trace_calls = self.logging_on && self.enabled[LOG_CALLS] && self.callback.is_some();
     }
 
     fn category_enabled(&self, category: &str) -> bool {
@@ -139,7 +149,7 @@ impl Logger {
 
     /// Whether every FMI call should be traced (`logCalls` on): one branch, no name search.
     pub fn traces_calls(&self) -> bool {
-        self.logging_on && self.enabled[LOG_CALLS] && self.callback.is_some()
+        self.trace_calls
     }
 
     /// Whether a message of this severity and category would reach the host.
