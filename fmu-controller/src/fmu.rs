@@ -163,38 +163,47 @@ impl ControllerFmu {
         Ok(net)
     }
 
-    /// Build the controller from the parameters if it is not built yet.
+    /// The controller, built from the parameters on first use (every step after the first
+    /// takes the inlined fast path; the build is out of line).
+    #[inline]
     fn ensure_controller(&mut self) -> Result<&mut LearningController<Helicopter>, ModelError> {
         if self.controller.is_none() {
-            let err = |e: &dyn std::fmt::Display| ModelError::error(e.to_string());
-            self.config.nc =
-                ControllerConfig::count_from_int("Nc", self.nc.into()).map_err(|e| err(&e))?;
-            self.config.na =
-                ControllerConfig::count_from_int("Na", self.na.into()).map_err(|e| err(&e))?;
-            if ![REFERENCE_INTERNAL, REFERENCE_EXTERNAL].contains(&self.reference) {
-                return Err(ModelError::error(format!(
-                    "reference = {} must be 1 (internal generator) or 2 (external inputs)",
-                    self.reference
-                )));
-            }
-            for (name, v) in [
-                ("ref.theta_amp", self.ref_theta_amp),
-                ("ref.psi_amp", self.ref_psi_amp),
-                ("ref.omega", self.ref_omega),
-            ] {
-                if !v.is_finite() {
-                    return Err(ModelError::error(format!("{name} = {v} is not finite")));
-                }
-            }
-            let model =
-                controller_model(&self.model_params, &self.mismatch).map_err(|e| err(&e))?;
-            self.config.validate(2, 2).map_err(|e| err(&e))?;
-            let network = self.network()?;
-            let c = LearningController::new(model, self.config.clone(), network)
-                .map_err(|e| err(&e))?;
-            self.controller = Some(c);
+            self.build_controller()?;
         }
         Ok(self.controller.as_mut().expect("built above"))
+    }
+
+    /// Validate the parameters and build the controller (and its network).
+    #[cold]
+    #[inline(never)]
+    fn build_controller(&mut self) -> Result<(), ModelError> {
+        let err = |e: &dyn std::fmt::Display| ModelError::error(e.to_string());
+        self.config.nc =
+            ControllerConfig::count_from_int("Nc", self.nc.into()).map_err(|e| err(&e))?;
+        self.config.na =
+            ControllerConfig::count_from_int("Na", self.na.into()).map_err(|e| err(&e))?;
+        if ![REFERENCE_INTERNAL, REFERENCE_EXTERNAL].contains(&self.reference) {
+            return Err(ModelError::error(format!(
+                "reference = {} must be 1 (internal generator) or 2 (external inputs)",
+                self.reference
+            )));
+        }
+        for (name, v) in [
+            ("ref.theta_amp", self.ref_theta_amp),
+            ("ref.psi_amp", self.ref_psi_amp),
+            ("ref.omega", self.ref_omega),
+        ] {
+            if !v.is_finite() {
+                return Err(ModelError::error(format!("{name} = {v} is not finite")));
+            }
+        }
+        let model = controller_model(&self.model_params, &self.mismatch).map_err(|e| err(&e))?;
+        self.config.validate(2, 2).map_err(|e| err(&e))?;
+        let network = self.network()?;
+        let c =
+            LearningController::new(model, self.config.clone(), network).map_err(|e| err(&e))?;
+        self.controller = Some(c);
+        Ok(())
     }
 
     /// The reference `(xd, ẋd, ẍd)` at `t`.
