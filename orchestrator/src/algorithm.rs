@@ -668,7 +668,7 @@ impl Stage {
     fn new(sys: &SystemBuilder, conns: &[usize], buffers: &mut Buffers) -> Stage {
         let mut gets: Vec<Batch> = Vec::new();
         let mut sets: Vec<Batch> = Vec::new();
-        let mut copies = Vec::new();
+        let mut copies: Vec<(BaseType, usize, usize)> = Vec::new();
         // Group by (component, type), keeping first-seen order.
         let mut get_slot: HashMap<VarRef, (usize, usize)> = HashMap::new();
         let group = |batches: &mut Vec<Batch>, r: VarRef, ty: BaseType| -> (usize, usize) {
@@ -714,6 +714,28 @@ impl Stage {
         }
         for (&(gb, gi), &((sb, si), ty)) in get_pos.iter().zip(&set_pos) {
             copies.push((ty, gets[gb].offset + gi, sets[sb].offset + si));
+        }
+        // A set batch whose values are a run of read values in the same order (a component's
+        // outputs wired to another's inputs one to one, the usual case) reads them where the
+        // get left them: no copies for it.
+        for b in &mut sets {
+            let n = b.vrs.len();
+            let mine = |&&(ty, _, to): &&(BaseType, usize, usize)| {
+                ty == b.ty && (b.offset..b.offset + n).contains(&to)
+            };
+            let feeding: Vec<&(BaseType, usize, usize)> = copies.iter().filter(mine).collect();
+            let Some(&&(_, first, _)) = feeding.iter().find(|c| c.2 == b.offset) else {
+                continue;
+            };
+            let in_order = feeding.len() == n
+                && feeding
+                    .iter()
+                    .all(|&&(_, from, to)| from.checked_sub(first) == Some(to - b.offset));
+            if in_order {
+                let (ty, lo, hi) = (b.ty, b.offset, b.offset + n);
+                copies.retain(|&(t, _, to)| !(t == ty && (lo..hi).contains(&to)));
+                b.offset = first;
+            }
         }
         let mut sources: Vec<(VarRef, BaseType, usize)> = get_slot
             .iter()

@@ -618,3 +618,58 @@ fn a_recorded_output_rides_on_the_exchange_get_of_its_component() {
         }
     }
 }
+
+#[test]
+fn crossed_and_fanned_out_connections_deliver_every_value_to_its_input() {
+    // src outputs a = 1 + t, b = 10 + t (vrs 0, 1); dst inputs p, q, r (vrs 0, 1, 2) and
+    // output y = p + 100 q + 10000 r (vr 3), recorded. Wiring: a → q, b → p (crossed) and
+    // a → r (fanned out): y = b + 100 a + 10000 a.
+    for alg in [Algorithm::GaussSeidel, Algorithm::Jacobi] {
+        let log = new_log();
+        let src = MockSlave::builder("src")
+            .typed_output("a", Value::Real(1.0))
+            .typed_output("b", Value::Real(10.0))
+            .build(
+                &log,
+                |_| {},
+                |r, _t, h| {
+                    r[0] += h;
+                    r[1] += h;
+                },
+            );
+        let dst = MockSlave::builder("dst")
+            .input("p", 0.0)
+            .input("q", 0.0)
+            .input("r", 0.0)
+            .output("y", Some(&["p", "q", "r"]))
+            .build(
+                &log,
+                |r| r[3] = r[0] + 100.0 * r[1] + 10000.0 * r[2],
+                |_, _, _| {},
+            );
+        let mut b = SystemBuilder::new();
+        b.add_component("src", Box::new(src)).unwrap();
+        b.add_component("dst", Box::new(dst)).unwrap();
+        b.connect("src", "b", "dst", "p").unwrap();
+        b.connect("src", "a", "dst", "q").unwrap();
+        b.connect("src", "a", "dst", "r").unwrap();
+        let ts = run_series(b, alg, &experiment(0.5, 0.25));
+        assert_eq!(ts.labels, ["src.a", "src.b", "dst.y"]);
+        for r in 0..ts.len() {
+            let row = ts.row(r);
+            // Jacobi records between its gets and sets: dst's inputs still hold the last step's
+            // values, i.e. src's outputs one step earlier (a − h, b − h), except at t = 0.
+            let back = if alg == Algorithm::Jacobi && r > 0 {
+                0.25
+            } else {
+                0.0
+            };
+            let (a, b) = (row[0] - back, row[1] - back);
+            assert_eq!(
+                row[2],
+                b + 100.0 * a + 10000.0 * a,
+                "{alg:?} row {r}: {row:?}"
+            );
+        }
+    }
+}
