@@ -471,6 +471,21 @@ impl ControlAffine for Helicopter {
             }
         }
     }
+
+    /// [`HelicopterTerms`] once for both: the same expressions as [`drift`](Self::drift) and
+    /// [`input_matrix`](Self::input_matrix), so the same bits, with one `sin_cos` instead of two.
+    ///
+    /// # Panics
+    /// If `x` does not have 4 components, `f` does not have 2 or `g` is not 2×2.
+    #[inline(always)]
+    fn drift_and_input_matrix(&self, x: &DVector<f64>, f: &mut DVector<f64>, g: &mut DMatrix<f64>) {
+        assert_eq!(g.shape(), (2, 2), "helicopter input matrix must be 2x2");
+        let t = self.terms(&to_array4(x));
+        f.copy_from_slice(&[t.beta2 / t.beta1, t.gamma2 / t.gamma1]);
+        let [[g00, g01], [g10, g11]] = self.input_matrix_from(&t);
+        // Column-major storage: [G00, G10, G01, G11].
+        g.as_mut_slice().copy_from_slice(&[g00, g10, g01, g11]);
+    }
 }
 
 #[cfg(test)]
@@ -724,6 +739,29 @@ mod tests {
                 square_as_pow(x).to_bits(),
                 x.powf(std::hint::black_box(2.0)).to_bits()
             );
+        }
+    }
+
+    /// The combined evaluation gives the bits of `drift` and `input_matrix` called separately.
+    #[test]
+    fn combined_drift_and_input_matrix_equal_separate_calls() {
+        let heli = Helicopter::new(HelicopterParams::quanser());
+        for k in 0..200 {
+            let s = k as f64 * 0.37;
+            let x = DVector::from_vec(vec![
+                s.sin(),
+                0.3 * s,
+                2.0 * s.cos(),
+                -1.5 * (0.7 * s).sin(),
+            ]);
+            let (mut f1, mut g1) = (DVector::zeros(2), DMatrix::zeros(2, 2));
+            let (mut f2, mut g2) = (DVector::zeros(2), DMatrix::zeros(2, 2));
+            heli.drift(&x, &mut f1);
+            heli.input_matrix(&x, &mut g1);
+            heli.drift_and_input_matrix(&x, &mut f2, &mut g2);
+            let bits = |v: &[f64]| v.iter().map(|a| a.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(f1.as_slice()), bits(f2.as_slice()), "x = {x:?}");
+            assert_eq!(bits(g1.as_slice()), bits(g2.as_slice()), "x = {x:?}");
         }
     }
 }

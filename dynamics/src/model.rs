@@ -30,4 +30,13 @@ pub trait ControlAffine {
 
     /// Input matrix `G(x)` written into `g` (`n × m`); `x` has length `2n`.
     fn input_matrix(&self, x: &DVector<f64>, g: &mut DMatrix<f64>);
+
+    /// Drift `F(x)` into `f` and input matrix `G(x)` into `g` in one call: the same values as
+    /// [`drift`](Self::drift) then [`input_matrix`](Self::input_matrix) (the default does
+    /// exactly that). Override it when the two share work (e.g. trigonometry of the state), so
+    /// a controller that needs both evaluates the shared terms once.
+    fn drift_and_input_matrix(&self, x: &DVector<f64>, f: &mut DVector<f64>, g: &mut DMatrix<f64>) {
+        self.drift(x, f);
+        self.input_matrix(x, g);
+    }
 }

@@ -582,8 +582,10 @@ impl<M: ControlAffine> LearningController<M> {
         }
 
         // 2. Control law at X_k.
-        self.model.drift(&sc.x, &mut s.fc);
-        self.model.input_matrix(&sc.x, &mut s.gc);
+        // One evaluation of the shared model terms (same expressions, so the same bits as
+        // `drift` then `input_matrix`).
+        self.model
+            .drift_and_input_matrix(&sc.x, &mut s.fc, &mut s.gc);
         backstepping(
             &x[..n],
             &x[n..],
