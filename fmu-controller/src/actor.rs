@@ -58,6 +58,8 @@ pub(crate) fn actor_update_gated(
     );
     let na = wa.nrows();
     let ha = &ha.as_slice()[..na];
+    let n = wa.ncols();
+    let (e, qe) = (&e.as_slice()[..n], &qe.as_slice()[..n]);
     // Column-major: column j is [j·Na, (j + 1)·Na).
     let old = wa.as_slice().chunks_exact(na);
     let new = wa_new.as_mut_slice().chunks_exact_mut(na);

@@ -26,7 +26,14 @@ pub fn backstepping(
     z2: &mut DVector<f64>,
     alpha_dot: &mut DVector<f64>,
 ) {
-    for i in 0..z1.len() {
+    // On slices cut to one length: bounds checked once, not per nalgebra index.
+    let n = z1.len();
+    let (x1, x2, xd, dxd, ddxd) = (&x1[..n], &x2[..n], &xd[..n], &dxd[..n], &ddxd[..n]);
+    let k1 = &k1.as_slice()[..n];
+    let z2 = &mut z2.as_mut_slice()[..n];
+    let alpha_dot = &mut alpha_dot.as_mut_slice()[..n];
+    let z1 = z1.as_mut_slice();
+    for i in 0..n {
         let z1_i = x1[i] - xd[i];
         let alpha_i = -k1[i] * z1_i + dxd[i];
         z1[i] = z1_i;

@@ -249,13 +249,21 @@ impl BlfControl {
     ) -> Result<(), SingularAllocation> {
         let g = gc.as_slice(); // column-major: g[0] = G00, g[1] = G10, g[2] = G01, g[3] = G11
         let (g00, g10, g01, g11) = (g[0], g[1], g[2], g[3]);
+        // Two-element slices once (the caller checked the lengths): plain loads below instead
+        // of nalgebra's per-index shape checks.
+        let two = |v: &DVector<f64>| -> [f64; 2] {
+            let s = v.as_slice();
+            [s[0], s[1]]
+        };
+        let (z1, z2, alpha_dot) = (two(z1), two(z2), two(alpha_dot));
+        let (fc, fhat, k2, kb) = (two(fc), two(fhat), two(k2), two(kb));
         let mut blf = [0.0; 2];
         for (i, b) in blf.iter_mut().enumerate() {
             let k = kb[i];
             let z = z1[i].max(-BLF_CLIP * k).min(BLF_CLIP * k);
             *b = z / (k * k - z * z);
         }
-        self.blf.copy_from_slice(&blf);
+        self.blf.as_mut_slice()[..2].copy_from_slice(&blf);
         // P = Gc·Gcᵀ + ω·I, entries as fma_chain(2, ·).
         let mut a00 = g01.mul_add(g01, g00 * g00) + omega;
         let mut a01 = g01.mul_add(g11, g00 * g10);
@@ -310,8 +318,8 @@ impl BlfControl {
         // u = clip(Gcᵀ·x, ±u_max), entries as fma_chain(2, ·).
         let u0 = g10.mul_add(b[1], g00 * b[0]);
         let u1 = g11.mul_add(b[1], g01 * b[0]);
-        u[0] = u0.max(-u_max).min(u_max);
-        u[1] = u1.max(-u_max).min(u_max);
+        u.as_mut_slice()[..2]
+            .copy_from_slice(&[u0.max(-u_max).min(u_max), u1.max(-u_max).min(u_max)]);
         Ok(())
     }
 
