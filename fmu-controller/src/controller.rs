@@ -218,8 +218,6 @@ impl ControllerState {
 /// Preallocated per-sample buffers.
 #[derive(Debug, Clone)]
 struct Scratch {
-    /// The sample's state as a vector (for the model).
-    x: DVector<f64>,
     /// Residual `e` (length `n`).
     e: DVector<f64>,
     /// Actor features `Ha(X_k)` (length `Na`).
@@ -271,7 +269,6 @@ impl<M: ControlAffine> LearningController<M> {
         let committed = ControllerState::initial(n, m, &network);
         let tentative = committed.clone();
         let scratch = Scratch {
-            x: DVector::zeros(2 * n),
             e: DVector::zeros(n),
             ha: DVector::zeros(config.na),
             z2: DVector::zeros(n),
@@ -526,17 +523,9 @@ impl<M: ControlAffine> LearningController<M> {
         let c = &self.committed;
         let s = &mut self.tentative;
         let sc = &mut self.scratch;
-        sc.x.copy_from_slice(x);
-        let rbf = |z: &[f64], centers: &DMatrix<f64>, width: f64, out: &mut DVector<f64>| {
-            #[cfg(target_arch = "x86_64")]
-            if AVX2 {
-                // SAFETY: AVX2 = true only if the CPU has AVX2 and FMA (the caller's contract).
-                unsafe { crate::rbf::rbf_basis_avx2(z, centers, width, out) };
-                return;
-            }
-            rbf_basis_scalar(z, centers, width, out);
-        };
-
+        // X_k straight into the tentative state (step 3 stores it there; on an error the
+        // tentative state is dropped), where the model reads it: no scratch copy.
+        s.x.as_mut_slice().copy_from_slice(x);
         // 1. Learn from the last interval.
         if c.samples == 0 {
             s.wc.copy_from(&c.wc);
@@ -550,27 +539,47 @@ impl<M: ControlAffine> LearningController<M> {
             if !(h > 0.0 && h.is_finite()) {
                 return Err(ControllerError::NonPositiveStep { t, t_prev: c.t, h });
             }
-            let u_prev = c.outputs.u.as_slice();
-            let (gc, fc, x_prev) = (&c.gc, c.fc.as_slice(), c.x.as_slice());
+            let u_prev = &c.outputs.u.as_slice()[..m];
+            // Column-major Gc: G_ij at gc[j·n + i] (a slice: no nalgebra shape check per entry).
+            let (gc, fc, x_prev) = (&c.gc.as_slice()[..n * m], c.fc.as_slice(), c.x.as_slice());
             let fhat_prev = c.outputs.fhat.as_slice();
             let e = &mut sc.e.as_mut_slice()[..n];
             for (i, ei) in e.iter_mut().enumerate() {
-                let gu = fma_chain_rev(m, |j| (gc[(i, j)], u_prev[j]));
+                let gu = fma_chain_rev(m, |j| (gc[j * n + i], u_prev[j]));
                 let x2_dot_meas = (x[n + i] - x_prev[n + i]) / h;
                 *ei = ((x2_dot_meas - fc[i]) - gu) - fhat_prev[i];
             }
             s.outputs.residual_norm = fma_chain(n, |i| (e[i], e[i])).sqrt();
-            // Critic: Hn = Hc(X_k) goes straight into the new state's Hp.
-            rbf(x, &self.network.critic_centers, cfg.bc, &mut s.hp);
+            // Both layers at X_k (critic: Hn = Hc(X_k) straight into the new state's Hp; actor:
+            // Ha(X_k)); on the AVX2 path in one kernel call.
+            let net = &self.network;
+            #[cfg(target_arch = "x86_64")]
+            if AVX2 {
+                // SAFETY: AVX2 = true only if the CPU has AVX2 and FMA (the caller's contract).
+                unsafe {
+                    crate::rbf::rbf_basis2_avx2(
+                        x,
+                        &net.critic_centers,
+                        cfg.bc,
+                        &mut s.hp,
+                        &net.actor_centers,
+                        cfg.ba,
+                        &mut sc.ha,
+                    )
+                };
+            }
+            if !AVX2 || cfg!(not(target_arch = "x86_64")) {
+                rbf_basis_scalar(x, &net.critic_centers, cfg.bc, &mut s.hp);
+                rbf_basis_scalar(x, &net.actor_centers, cfg.ba, &mut sc.ha);
+            }
             let cost = residual_cost(&sc.e, &cfg.qe);
             let step = critic_update(
                 &c.wc, &c.hp, &s.hp, cost, h, cfg.gamma, cfg.lc, cfg.wc_max, &mut s.wc,
             );
             s.outputs.j_hat = step.j_hat;
             s.outputs.phi = step.phi;
-            // Actor (actor_update, its gate first: `tanh` overlaps the RBF layer).
+            // Actor (actor_update).
             let la_gate = cfg.la * actor_gate(step.phi, cfg.kappa);
-            rbf(x, &self.network.actor_centers, cfg.ba, &mut sc.ha);
             actor_update_gated(
                 &c.wa, &sc.ha, &sc.e, &cfg.qe, la_gate, cfg.sigma, h, cfg.wa_max, &mut s.wa,
             );
@@ -585,7 +594,7 @@ impl<M: ControlAffine> LearningController<M> {
         // One evaluation of the shared model terms (same expressions, so the same bits as
         // `drift` then `input_matrix`).
         self.model
-            .drift_and_input_matrix(&sc.x, &mut s.fc, &mut s.gc);
+            .drift_and_input_matrix(&s.x, &mut s.fc, &mut s.gc);
         backstepping(
             &x[..n],
             &x[n..],
@@ -621,7 +630,6 @@ impl<M: ControlAffine> LearningController<M> {
             .any(|(z, kb)| z.abs() >= *kb);
 
         // 3. Store.
-        s.x.copy_from(&sc.x);
         s.t = t;
         s.samples = c.samples + 1;
         if !result_is_finite(s) {

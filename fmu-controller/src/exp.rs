@@ -33,7 +33,8 @@
 //! with the platform's `f64::exp` bit for bit on x86-64 glibc with FMA.
 //!
 //! Arguments outside `2⁻⁵⁴ ≤ |x| < 512` (tiny, huge, subnormal results, ±∞, NaN) take glibc's
-//! special-case paths, ported as well; the AVX2 kernel hands such lanes to [`exp`].
+//! special-case paths, ported as well; the AVX2 kernel flags such lanes and the RBF layer
+//! recomputes them with [`exp`].
 
 pub use dynamics::glibc::exp;
 
@@ -57,13 +58,16 @@ pub(crate) mod avx2 {
 
     use dynamics::glibc::{C2, C3, C4, C5, EXP_TAB, INV_LN2_N, NEG_LN2_HI_N, NEG_LN2_LO_N, SHIFT};
 
+    #[cfg(test)]
     use super::*;
 
     /// `exp` of each lane of `x` (bit-identical to [`exp`](super::exp)); lanes outside
-    /// `2⁻⁵⁴ ≤ |x| < 512` (or NaN) are recomputed by the scalar [`exp`](super::exp).
+    /// `2⁻⁵⁴ ≤ |x| < 512` (or NaN) are recomputed by the scalar [`exp`](super::exp). The
+    /// general form, kept as the reference of [`exp4_neg`] (what the RBF layers use).
     ///
     /// # Safety
     /// The CPU must support AVX2 and FMA.
+    #[cfg(test)]
     #[inline]
     #[target_feature(enable = "avx2,fma")]
     #[allow(unused_unsafe)] // the intrinsics are safe here from Rust 1.87, unsafe before
@@ -104,7 +108,104 @@ pub(crate) mod avx2 {
         }
     }
 
+    /// `2⁻⁵⁴` and `512` as bits: [`exp`](super::exp)'s fast path is `2⁻⁵⁴ ≤ |x| < 512`.
+    const RANGE_LO: u64 = 0x3c90 << 48;
+    const RANGE_HI: u64 = 512f64.to_bits();
+
+    /// The constants of [`exp4_neg`] as whole 4-lane vectors in memory. Read through an opaque
+    /// reference (`std::hint::black_box`), they are operands of the arithmetic itself instead of
+    /// one broadcast instruction per constant and use (what splat constants compile to with
+    /// AVX2 when the 16 vector registers do not hold them all).
+    #[repr(C, align(32))]
+    pub(crate) struct NegExpConsts([[u64; 4]; 11]);
+
+    /// The one [`NegExpConsts`].
+    pub(crate) static NEG_EXP_CONSTS: NegExpConsts = NegExpConsts([
+        [(-INV_LN2_N).to_bits(); 4],
+        [SHIFT.to_bits(); 4],
+        [NEG_LN2_HI_N.to_bits(); 4],
+        [NEG_LN2_LO_N.to_bits(); 4],
+        [C2.to_bits(); 4],
+        [C3.to_bits(); 4],
+        [C4.to_bits(); 4],
+        [C5.to_bits(); 4],
+        [127; 4],
+        // Range test as one signed compare: lo ≤ b < hi (unsigned) ⇔
+        // (b − lo) ⊕ 2⁶³ < (hi − lo) ⊕ 2⁶³ (signed), i.e. b + (2⁶³ − lo) ≤ (hi − lo) ⊕ 2⁶³ − 1.
+        [(1u64 << 63).wrapping_sub(RANGE_LO); 4],
+        [((RANGE_HI - RANGE_LO) ^ (1 << 63)).wrapping_sub(1); 4],
+    ]);
+
+    /// `EXP_TAB`'s `tail` column on its own (`EXP_TAB[2i]`), so that the gather index is
+    /// `ki mod 128` itself (no doubling).
+    static TAIL: [u64; 128] = {
+        let mut t = [0; 128];
+        let mut i = 0;
+        while i < 128 {
+            t[i] = EXP_TAB[2 * i];
+            i += 1;
+        }
+        t
+    };
+
+    /// `EXP_TAB`'s scale-bits column (`EXP_TAB[2i + 1]`).
+    static SCALE_BITS: [u64; 128] = {
+        let mut t = [0; 128];
+        let mut i = 0;
+        while i < 128 {
+            t[i] = EXP_TAB[2 * i + 1];
+            i += 1;
+        }
+        t
+    };
+
+    /// `exp(−y)` of each lane of `y` for `y ≥ +0` or NaN (the RBF layers' `sq/b²`), with
+    /// [`exp4`]'s operations on `x = −y` (so its bits, glibc's bits): the negation is folded
+    /// exactly, `fma(x, a, b) = fma(y, −a, b)` and `fma(k, c, x) = fmsub(k, c, y)` (the same
+    /// exact products and sums, one rounding each). `|x| = y` there, so the fast-path test is on
+    /// `y`'s bits directly (a NaN with the sign bit set fails it too).
+    ///
+    /// Returns the results and, as a second value, all ones in the lanes outside `2⁻⁵⁴ ≤ y < 512`
+    /// or NaN: those result lanes are meaningless and the caller must recompute them with the
+    /// scalar [`exp`](super::exp) of `−y`.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    #[allow(unused_unsafe)] // the intrinsics are safe here from Rust 1.87, unsafe before
+    pub(crate) unsafe fn exp4_neg(y: __m256d, k: &NegExpConsts) -> (__m256d, __m256i) {
+        // SAFETY: the caller guarantees AVX2 and FMA; the loads read whole 32-byte-aligned rows
+        // of `k`; the gathers read TAIL and SCALE_BITS at ki mod 128 ≤ 127, in bounds.
+        unsafe {
+            let c = |i: usize| _mm256_load_pd(k.0[i].as_ptr() as *const f64);
+            let ci = |i: usize| _mm256_load_si256(k.0[i].as_ptr() as *const __m256i);
+            let kd = _mm256_fmadd_pd(y, c(0), c(1));
+            let ki = _mm256_castpd_si256(kd);
+            let kd = _mm256_sub_pd(kd, c(1));
+            let r = _mm256_fmsub_pd(kd, c(2), y);
+            let r = _mm256_fmadd_pd(kd, c(3), r);
+            let idx = _mm256_and_si256(ki, ci(8));
+            let top = _mm256_slli_epi64::<45>(ki);
+            let tail = _mm256_i64gather_pd::<8>(TAIL.as_ptr() as *const f64, idx);
+            let hi = _mm256_i64gather_epi64::<8>(SCALE_BITS.as_ptr() as *const i64, idx);
+            let scale = _mm256_castsi256_pd(_mm256_add_epi64(hi, top));
+            let r2 = _mm256_mul_pd(r, r);
+            let p45 = _mm256_fmadd_pd(r, c(7), c(6));
+            let p23 = _mm256_fmadd_pd(r, c(5), c(4));
+            let tmp = _mm256_fmadd_pd(
+                _mm256_mul_pd(r2, r2),
+                p45,
+                _mm256_fmadd_pd(p23, r2, _mm256_add_pd(tail, r)),
+            );
+            let e = _mm256_fmadd_pd(scale, tmp, scale);
+            let out = _mm256_cmpgt_epi64(_mm256_add_epi64(_mm256_castpd_si256(y), ci(9)), ci(10));
+            (e, out)
+        }
+    }
+
     /// Replaces the lanes of `y` not set in `mask` by the scalar `exp` of the lane of `x`.
+    #[cfg(test)]
     #[cold]
     #[target_feature(enable = "avx2,fma")]
     #[allow(unused_unsafe)]
@@ -222,6 +323,52 @@ mod tests {
                     (ours - libm).abs() <= 2.0 * f64::EPSILON * libm,
                     "exp({x:e})"
                 );
+            }
+        }
+    }
+
+    /// `exp4_neg(y)` is the scalar `exp(−y)` in every lane it does not flag, and flags exactly
+    /// the lanes outside the fast path `2⁻⁵⁴ ≤ y < 512` (and NaN).
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_neg_kernel_equals_scalar() {
+        use std::arch::x86_64::*;
+        if !has_avx2_fma() {
+            return;
+        }
+        let mut v: Vec<f64> = inputs().into_iter().map(f64::abs).collect();
+        v.extend([
+            -f64::NAN,
+            f64::from_bits(0x3c90 << 48),
+            512.0,
+            511.999_999_999_999_9,
+        ]);
+        v.extend([
+            f64::from_bits((0x3c90 << 48) - 1),
+            f64::from_bits(512f64.to_bits() + 1),
+        ]);
+        while !v.len().is_multiple_of(4) {
+            v.push(0.5);
+        }
+        for chunk in v.chunks_exact(4) {
+            let (mut out, mut flags) = ([0.0f64; 4], [0i64; 4]);
+            // SAFETY: AVX2 and FMA are available (checked above); 4-lane loads and stores.
+            unsafe {
+                let (y, f) = avx2::exp4_neg(_mm256_loadu_pd(chunk.as_ptr()), &avx2::NEG_EXP_CONSTS);
+                _mm256_storeu_pd(out.as_mut_ptr(), y);
+                _mm256_storeu_si256(flags.as_mut_ptr() as *mut __m256i, f);
+            }
+            for ((y, e), f) in chunk.iter().zip(out).zip(flags) {
+                let fast = (f64::from_bits(0x3c90 << 48)..512.0).contains(y);
+                assert_eq!(f, if fast { 0 } else { -1 }, "flag of {y:e}");
+                if fast {
+                    let want = exp(-y);
+                    assert_eq!(
+                        e.to_bits(),
+                        want.to_bits(),
+                        "exp4_neg({y:e}) = {e:e}, scalar {want:e}"
+                    );
+                }
             }
         }
     }

@@ -75,66 +75,133 @@ fn layer(
 #[cfg(target_arch = "x86_64")]
 #[inline]
 #[target_feature(enable = "avx2,fma")]
-#[allow(unused_unsafe)] // the intrinsics are safe here from Rust 1.87, unsafe before
 pub(crate) unsafe fn rbf_basis_avx2(
     z: &[f64],
     centers: &DMatrix<f64>,
     width: f64,
     h: &mut DVector<f64>,
 ) {
+    let k = std::hint::black_box(&crate::exp::avx2::NEG_EXP_CONSTS);
+    // SAFETY: the caller guarantees AVX2 and FMA.
+    unsafe { layer_avx2(z, centers, width, h, k) };
+}
+
+/// Two RBF layers at the same `z` (the critic's and the actor's) in one call: each is exactly
+/// [`rbf_basis_avx2`] (so the same bits); one call, one set of constants, `z` broadcast once.
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+pub(crate) unsafe fn rbf_basis2_avx2(
+    z: &[f64],
+    centers_a: &DMatrix<f64>,
+    width_a: f64,
+    h_a: &mut DVector<f64>,
+    centers_b: &DMatrix<f64>,
+    width_b: f64,
+    h_b: &mut DVector<f64>,
+) {
+    let k = std::hint::black_box(&crate::exp::avx2::NEG_EXP_CONSTS);
+    // SAFETY: the caller guarantees AVX2 and FMA.
+    unsafe {
+        layer_avx2(z, centers_a, width_a, h_a, k);
+        layer_avx2(z, centers_b, width_b, h_b, k);
+    }
+}
+
+/// One layer of [`rbf_basis_avx2`]. Per node the operations of [`layer`]: `sq` summed left to
+/// right, then `exp(−sq/b²)` as [`exp4_neg`](crate::exp::avx2::exp4_neg) of `y = sq/b²`
+/// (`(−sq)/b² = −(sq/b²)` exactly: division rounds symmetrically). Nodes outside `exp`'s fast
+/// path are only flagged in the loop; if there is any, the whole layer is recomputed by the
+/// scalar [`layer`] (the same bits, glibc's special cases), so the loop has no branch per block.
+///
+/// Always inlined (without `target_feature` of its own: that would forbid `inline(always)`)
+/// into [`rbf_basis_avx2`] and [`rbf_basis2_avx2`], which are compiled for AVX2 + FMA: one
+/// prologue and one set of constants for both layers instead of a call per layer.
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA, and the caller must be compiled for them.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+#[allow(unused_unsafe)] // the intrinsics are safe here from Rust 1.87, unsafe before
+unsafe fn layer_avx2(
+    z: &[f64],
+    centers: &DMatrix<f64>,
+    width: f64,
+    h: &mut DVector<f64>,
+    k: &crate::exp::avx2::NegExpConsts,
+) {
     use std::arch::x86_64::*;
+
+    use crate::exp::avx2::exp4_neg;
     assert_eq!(z.len(), centers.ncols(), "z must have one entry per column");
     assert_eq!(h.len(), centers.nrows(), "h must have one entry per row");
     let b2 = width * width;
     let nrows = centers.nrows();
     let c = centers.as_slice();
-    let h = h.as_mut_slice();
+    let hs = h.as_mut_slice();
     let mut i = 0;
+    let end = nrows & !3; // the last whole block of 4 nodes ends here
     // SAFETY: AVX2 and FMA are available (caller). Every load reads c[j·nrows + i ..][..4]
-    // with j < ncols and i + 4 ≤ nrows, inside the ncols·nrows centres; every store writes
-    // h[i..i + 4] with i + 4 ≤ nrows = h.len().
-    unsafe {
+    // with j < ncols and i + 4 ≤ end ≤ nrows, inside the ncols·nrows centres; every store writes
+    // hs[i..i + 4] with i + 4 ≤ nrows = hs.len().
+    let flagged = unsafe {
         let b2v = _mm256_set1_pd(b2);
-        let sign = _mm256_set1_pd(-0.0);
-        let finish = |sq: __m256d, out: *mut f64| {
-            let arg = _mm256_div_pd(_mm256_xor_pd(sq, sign), b2v);
-            _mm256_storeu_pd(out, crate::exp::avx2::exp4(arg));
-        };
+        let mut flags = _mm256_setzero_si256();
         if let &[z0, z1, z2, z3] = z {
             // The helicopter's state dimension: coordinates broadcast once, the sum unrolled.
             let zv = [z0, z1, z2, z3].map(|zj| _mm256_set1_pd(zj));
             let cp = c.as_ptr();
-            while i + 4 <= nrows {
+            while i < end {
                 let mut sq = _mm256_setzero_pd();
                 for (j, &zj) in zv.iter().enumerate() {
                     let d = _mm256_sub_pd(zj, _mm256_loadu_pd(cp.add(j * nrows + i)));
                     sq = _mm256_add_pd(sq, _mm256_mul_pd(d, d));
                 }
-                finish(sq, h.as_mut_ptr().add(i));
+                let (e, out) = exp4_neg(_mm256_div_pd(sq, b2v), k);
+                _mm256_storeu_pd(hs.as_mut_ptr().add(i), e);
+                flags = _mm256_or_si256(flags, out);
                 i += 4;
             }
         } else {
-            while i + 4 <= nrows {
+            while i < end {
                 let mut sq = _mm256_setzero_pd();
                 for (j, &zj) in z.iter().enumerate() {
                     let cj = _mm256_loadu_pd(c.as_ptr().add(j * nrows + i));
                     let d = _mm256_sub_pd(_mm256_set1_pd(zj), cj);
                     sq = _mm256_add_pd(sq, _mm256_mul_pd(d, d));
                 }
-                finish(sq, h.as_mut_ptr().add(i));
+                let (e, out) = exp4_neg(_mm256_div_pd(sq, b2v), k);
+                _mm256_storeu_pd(hs.as_mut_ptr().add(i), e);
+                flags = _mm256_or_si256(flags, out);
                 i += 4;
             }
         }
-    }
-    for (k, hk) in h.iter_mut().enumerate().skip(i) {
+        _mm256_testz_si256(flags, flags) == 0
+    };
+    for (kk, hk) in hs.iter_mut().enumerate().skip(i) {
         let mut sq = 0.0;
         for (j, &zj) in z.iter().enumerate() {
-            let d = zj - c[j * nrows + k];
+            let d = zj - c[j * nrows + kk];
             sq += d * d;
         }
         *hk = exp(-sq / b2);
     }
+    if flagged {
+        layer_cold(z, centers, width, h);
+    }
 }
+
+/// The scalar layer, for the rare sample with a node outside `exp`'s fast path.
+#[cold]
+#[inline(never)]
+fn layer_cold(z: &[f64], centers: &DMatrix<f64>, width: f64, h: &mut DVector<f64>) {
+    layer(z, centers, width, h, exp);
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
