@@ -15,7 +15,7 @@ use crate::actor::{actor_gate, actor_update_gated, compensation};
 use crate::backstepping::backstepping;
 use crate::blf::{BlfControl, SingularAllocation, fma_chain, fma_chain_rev};
 use crate::config::{ConfigError, ControllerConfig};
-use crate::critic::{critic_update, residual_cost};
+use crate::critic::{critic_update_on, residual_cost};
 use crate::network::Network;
 use crate::rbf::rbf_basis_scalar;
 
@@ -403,7 +403,7 @@ impl<M: ControlAffine> LearningController<M> {
     /// 1. Learn from the last interval, `h = t − t_{k−1}` (skipped at `k = 0`: `f̂_0 = 0`,
     ///    weights and `Hp` unchanged, `Ĵ = φ = ‖e‖ = 0`):
     ///    `e = (x2_k − x2_{k−1})/h − Fc(X_{k−1}) − Gc(X_{k−1})·u_{k−1} − f̂_{k−1}`, critic
-    ///    ([`critic_update`] with `Hp` stored, `Hn = Hc(X_k)`, then `Hp ← Hn`), actor
+    ///    ([`critic_update`](crate::critic::critic_update) with `Hp` stored, `Hn = Hc(X_k)`, then `Hp ← Hn`), actor
     ///    ([`actor_update`](crate::actor::actor_update) with `Ha = Ha(X_k)`), `f̂_k = clip(Waᵀ·Ha, ±fhat_max)` if learning
     ///    is on, else 0.
     /// 2. Control law at `X_k`: [`backstepping`], then
@@ -573,9 +573,13 @@ impl<M: ControlAffine> LearningController<M> {
                 rbf_basis_scalar(x, &net.actor_centers, cfg.ba, &mut sc.ha);
             }
             let cost = residual_cost(&sc.e, &cfg.qe);
-            let step = critic_update(
-                &c.wc, &c.hp, &s.hp, cost, h, cfg.gamma, cfg.lc, cfg.wc_max, &mut s.wc,
-            );
+            // SAFETY: with AVX2 = true the CPU has AVX2 and FMA (the caller's contract) and this
+            // is inlined into `sample_avx2`, compiled for them.
+            let step = unsafe {
+                critic_update_on::<AVX2>(
+                    &c.wc, &c.hp, &s.hp, cost, h, cfg.gamma, cfg.lc, cfg.wc_max, &mut s.wc,
+                )
+            };
             s.outputs.j_hat = step.j_hat;
             s.outputs.phi = step.phi;
             // Actor (actor_update).

@@ -76,9 +76,58 @@ pub fn dot_blas(x: &[f64], y: &[f64]) -> f64 {
     dot
 }
 
+/// [`dot_blas`] in AVX2 intrinsics, the same lanes and the same order (so the same bits): the
+/// 8-lane accumulators of a block of 32 are two 4-lane registers each (`V_q`, elements `4q..4q+4`
+/// of the block, `q ∈ 0..8`), folded as `A_r = V_{2r} + V_{2r+1}`; blocks of 8 into `A_0`, `A_1`;
+/// `S = ((A_0 + A_1) + A_2) + A_3`; `(s_0 + s_2) + (s_1 + s_3)` as the 128-bit halves added,
+/// then the two lanes; the tail fused one by one. What LLVM makes of the lane-by-lane form is
+/// 128-bit FMAs with blends and spills (~120 instructions for 32 elements, ~30 here).
+///
+/// Always inlined, without `target_feature` of its own, into the controller's AVX2 sample.
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA, and the caller must be compiled for them.
+#[cfg(target_arch = "x86_64")]
 #[inline(always)]
-fn dot(a: &DVector<f64>, b: &DVector<f64>) -> f64 {
-    dot_blas(a.as_slice(), b.as_slice())
+#[allow(unused_unsafe)] // the intrinsics are safe here from Rust 1.87, unsafe before
+pub(crate) unsafe fn dot_blas_avx2(x: &[f64], y: &[f64]) -> f64 {
+    use std::arch::x86_64::*;
+    assert_eq!(x.len(), y.len(), "dot_blas: lengths differ");
+    let n = x.len();
+    let n16 = n & !15;
+    let n32 = n16 & !31;
+    let mut dot = 0.0;
+    if n16 > 0 {
+        let (xp, yp) = (x.as_ptr(), y.as_ptr());
+        // SAFETY: AVX2 and FMA (caller); every load reads [i, i + 4) with i + 4 ≤ n16 ≤ n.
+        unsafe {
+            let ld = |p: *const f64, i: usize| _mm256_loadu_pd(p.add(i));
+            let mut v = [_mm256_setzero_pd(); 8];
+            let mut i = 0;
+            while i < n32 {
+                for (q, vq) in v.iter_mut().enumerate() {
+                    *vq = _mm256_fmadd_pd(ld(xp, i + 4 * q), ld(yp, i + 4 * q), *vq);
+                }
+                i += 32;
+            }
+            let mut a = [0; 4].map(|_| _mm256_setzero_pd());
+            for (r, ar) in a.iter_mut().enumerate() {
+                *ar = _mm256_add_pd(v[2 * r], v[2 * r + 1]);
+            }
+            while i < n16 {
+                a[0] = _mm256_fmadd_pd(ld(xp, i), ld(yp, i), a[0]);
+                a[1] = _mm256_fmadd_pd(ld(xp, i + 4), ld(yp, i + 4), a[1]);
+                i += 8;
+            }
+            let s = _mm256_add_pd(_mm256_add_pd(_mm256_add_pd(a[0], a[1]), a[2]), a[3]);
+            let p = _mm_add_pd(_mm256_castpd256_pd128(s), _mm256_extractf128_pd::<1>(s));
+            dot = _mm_cvtsd_f64(_mm_add_sd(p, _mm_unpackhi_pd(p, p)));
+        }
+    }
+    for (&xj, &yj) in x[n16..].iter().zip(&y[n16..]) {
+        dot = yj.mul_add(xj, dot);
+    }
+    dot
 }
 
 /// One TD update of the critic weights, written into `wc_new` (no allocation):
@@ -105,10 +154,42 @@ pub fn critic_update(
     wc_max: f64,
     wc_new: &mut DVector<f64>,
 ) -> CriticStep {
-    let j = dot(wc, hp);
-    let jn = dot(wc, hn);
+    // SAFETY: AVX2 = false uses no CPU feature beyond the baseline.
+    unsafe { critic_update_on::<false>(wc, hp, hn, cost, h, gamma, lc, wc_max, wc_new) }
+}
+
+/// [`critic_update`] with the dot products in AVX2 ([`dot_blas_avx2`]) if `AVX2`, else
+/// [`dot_blas`]; they agree bit for bit.
+///
+/// # Safety
+/// With `AVX2 = true` the CPU must support AVX2 and FMA and the caller must be compiled for
+/// them (this is always inlined).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) unsafe fn critic_update_on<const AVX2: bool>(
+    wc: &DVector<f64>,
+    hp: &DVector<f64>,
+    hn: &DVector<f64>,
+    cost: f64,
+    h: f64,
+    gamma: f64,
+    lc: f64,
+    wc_max: f64,
+    wc_new: &mut DVector<f64>,
+) -> CriticStep {
+    let dot = |a: &[f64], b: &[f64]| {
+        #[cfg(target_arch = "x86_64")]
+        if AVX2 {
+            // SAFETY: the caller's contract for AVX2 = true.
+            return unsafe { dot_blas_avx2(a, b) };
+        }
+        dot_blas(a, b)
+    };
+    let (wc_s, hp_s) = (wc.as_slice(), hp.as_slice());
+    let j = dot(wc_s, hp_s);
+    let jn = dot(wc_s, hn.as_slice());
     let phi = cost * h + gamma * (jn - j);
-    let norm = 1.0 + dot(hp, hp);
+    let norm = 1.0 + dot(hp_s, hp_s);
     let lc_phi = lc * phi;
     let wc_new = wc_new.as_mut_slice();
     for ((w_new, &w), &hpi) in wc_new.iter_mut().zip(wc.as_slice()).zip(hp.as_slice()) {
@@ -135,6 +216,30 @@ mod tests {
         let x: Vec<f64> = (0..32).map(|i| (1u64 << i) as f64).collect();
         let y = vec![1.0; 32];
         assert_eq!(dot_blas(&x, &y), (u32::MAX as f64));
+    }
+
+    /// The AVX2 form gives [`dot_blas`]'s bits, for lengths with and without whole blocks.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn dot_blas_avx2_equals_dot_blas() {
+        if !crate::exp::has_avx2_fma() {
+            return;
+        }
+        for n in [
+            0, 1, 7, 8, 15, 16, 17, 24, 31, 32, 33, 40, 48, 63, 64, 65, 100, 128,
+        ] {
+            for seed in 0..20 {
+                let x: Vec<f64> = (0..n)
+                    .map(|i| ((i * 7 + seed) as f64 * 0.37).sin() * 1e3)
+                    .collect();
+                let y: Vec<f64> = (0..n)
+                    .map(|i| ((i + 3 * seed) as f64 * 0.11).cos())
+                    .collect();
+                // SAFETY: AVX2 and FMA are available (checked above).
+                let v = unsafe { dot_blas_avx2(&x, &y) };
+                assert_eq!(v.to_bits(), dot_blas(&x, &y).to_bits(), "n = {n}");
+            }
+        }
     }
 
     #[test]
