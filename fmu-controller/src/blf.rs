@@ -221,9 +221,30 @@ impl BlfControl {
         u_max: f64,
         u: &mut DVector<f64>,
     ) -> Result<(), SingularAllocation> {
-        let lens = [z1, z2, alpha_dot, fc, fhat, k2, kb, u, &self.blf].map(|v| v.len());
-        if gc.shape() == (2, 2) && lens.iter().fold(0, |acc, &l| acc | (l ^ 2)) == 0 {
-            return self.control_2x2(z1, z2, alpha_dot, fc, fhat, gc, k2, kb, omega, u_max, u);
+        // The 2×2 path on fixed-size arrays: one length check per vector here, none per entry.
+        fn two(v: &DVector<f64>) -> Option<&[f64; 2]> {
+            v.as_slice().try_into().ok()
+        }
+        if gc.shape() == (2, 2) && self.blf.len() == 2 {
+            let g = <&[f64; 4]>::try_from(gc.as_slice()).ok();
+            let ins = (
+                two(z1),
+                two(z2),
+                two(alpha_dot),
+                two(fc),
+                two(fhat),
+                two(k2),
+                two(kb),
+            );
+            if let (
+                Some(g),
+                (Some(z1), Some(z2), Some(ad), Some(fc), Some(fh), Some(k2), Some(kb)),
+            ) = (g, ins)
+            {
+                if let Ok(u) = <&mut [f64; 2]>::try_from(u.as_mut_slice()) {
+                    return self.control_2x2(z1, z2, ad, fc, fh, g, k2, kb, omega, u_max, u);
+                }
+            }
         }
         self.control_generic(z1, z2, alpha_dot, fc, fhat, gc, k2, kb, omega, u_max, u)
     }
@@ -235,28 +256,20 @@ impl BlfControl {
     #[allow(clippy::too_many_arguments)]
     fn control_2x2(
         &mut self,
-        z1: &DVector<f64>,
-        z2: &DVector<f64>,
-        alpha_dot: &DVector<f64>,
-        fc: &DVector<f64>,
-        fhat: &DVector<f64>,
-        gc: &DMatrix<f64>,
-        k2: &DVector<f64>,
-        kb: &DVector<f64>,
+        z1: &[f64; 2],
+        z2: &[f64; 2],
+        alpha_dot: &[f64; 2],
+        fc: &[f64; 2],
+        fhat: &[f64; 2],
+        gc: &[f64; 4],
+        k2: &[f64; 2],
+        kb: &[f64; 2],
         omega: f64,
         u_max: f64,
-        u: &mut DVector<f64>,
+        u: &mut [f64; 2],
     ) -> Result<(), SingularAllocation> {
-        let g = gc.as_slice(); // column-major: g[0] = G00, g[1] = G10, g[2] = G01, g[3] = G11
-        let (g00, g10, g01, g11) = (g[0], g[1], g[2], g[3]);
-        // Two-element slices once (the caller checked the lengths): plain loads below instead
-        // of nalgebra's per-index shape checks.
-        let two = |v: &DVector<f64>| -> [f64; 2] {
-            let s = v.as_slice();
-            [s[0], s[1]]
-        };
-        let (z1, z2, alpha_dot) = (two(z1), two(z2), two(alpha_dot));
-        let (fc, fhat, k2, kb) = (two(fc), two(fhat), two(k2), two(kb));
+        // Column-major Gc: gc[0] = G00, gc[1] = G10, gc[2] = G01, gc[3] = G11.
+        let [g00, g10, g01, g11] = *gc;
         let mut blf = [0.0; 2];
         for (i, b) in blf.iter_mut().enumerate() {
             let k = kb[i];
@@ -318,8 +331,7 @@ impl BlfControl {
         // u = clip(Gcᵀ·x, ±u_max), entries as fma_chain(2, ·).
         let u0 = g10.mul_add(b[1], g00 * b[0]);
         let u1 = g11.mul_add(b[1], g01 * b[0]);
-        u.as_mut_slice()[..2]
-            .copy_from_slice(&[u0.max(-u_max).min(u_max), u1.max(-u_max).min(u_max)]);
+        *u = [u0.max(-u_max).min(u_max), u1.max(-u_max).min(u_max)];
         Ok(())
     }
 
