@@ -225,26 +225,23 @@ impl BlfControl {
         fn two(v: &DVector<f64>) -> Option<&[f64; 2]> {
             v.as_slice().try_into().ok()
         }
-        if gc.shape() == (2, 2) && self.blf.len() == 2 {
-            let g = <&[f64; 4]>::try_from(gc.as_slice()).ok();
-            let ins = (
-                two(z1),
-                two(z2),
-                two(alpha_dot),
-                two(fc),
-                two(fhat),
-                two(k2),
-                two(kb),
-            );
-            if let (
-                Some(g),
-                (Some(z1), Some(z2), Some(ad), Some(fc), Some(fh), Some(k2), Some(kb)),
-            ) = (g, ins)
-            {
-                if let Ok(u) = <&mut [f64; 2]>::try_from(u.as_mut_slice()) {
-                    return self.control_2x2(z1, z2, ad, fc, fh, g, k2, kb, omega, u_max, u);
-                }
-            }
+        let g = <&[f64; 4]>::try_from(gc.as_slice()).ok();
+        let ins = (
+            two(z1),
+            two(z2),
+            two(alpha_dot),
+            two(fc),
+            two(fhat),
+            two(k2),
+            two(kb),
+        );
+        if gc.shape() == (2, 2)
+            && self.blf.len() == 2
+            && let (Some(g), (Some(z1), Some(z2), Some(ad), Some(fc), Some(fh), Some(k2), Some(kb))) =
+                (g, ins)
+            && let Ok(u) = <&mut [f64; 2]>::try_from(u.as_mut_slice())
+        {
+            return self.control_2x2(z1, z2, ad, fc, fh, g, k2, kb, omega, u_max, u);
         }
         self.control_generic(z1, z2, alpha_dot, fc, fhat, gc, k2, kb, omega, u_max, u)
     }
