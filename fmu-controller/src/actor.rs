@@ -72,6 +72,97 @@ pub(crate) fn actor_update_gated(
     }
 }
 
+/// [`actor_update_gated`] followed by the unclipped compensation sums `Σ_i Wa_new,ij·Ha_i`
+/// ([`gemv_column`] order) for `n = 2`, in one AVX2 pass over the rows: the new weights of a
+/// block of 4 rows are used for the sums while still in registers. Element-wise the update is
+/// `Wa_ij + ((la·g)·(Ha_i·grad_j) − σ·Wa_ij)·h`, clipped, as in [`actor_update_gated`] (no FMA:
+/// each product and sum rounded on its own, so the same bits); the sums keep [`gemv_column`]'s
+/// per-column order, `t_j += fma(w_i, h_i, w_{i+1}·h_{i+1})`, `t_j += fma(w_{i+2}, …)` with the
+/// two columns in the two lanes of one 128-bit register.
+///
+/// `wa`, `wa_new` are column-major `Na × 2`, `grad_j = 2·(q_j·e_j)`. Returns the two sums and
+/// whether a new weight is NaN: with a finite `wa_max` (the configuration is validated) a
+/// clipped weight is NaN or finite, so that is the finiteness check of `Wa` for free.
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA, and the caller must be compiled for them (this is
+/// always inlined).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+#[allow(unused_unsafe)] // the intrinsics are safe here from Rust 1.87, unsafe before
+pub(crate) unsafe fn actor_update_compensation2_avx2(
+    wa: &[f64],
+    ha: &[f64],
+    grad: [f64; 2],
+    la_gate: f64,
+    sigma: f64,
+    h: f64,
+    wa_max: f64,
+    wa_new: &mut [f64],
+) -> ([f64; 2], bool) {
+    use std::arch::x86_64::*;
+    let na = ha.len();
+    assert!(
+        wa.len() == 2 * na && wa_new.len() == 2 * na,
+        "Wa, Ha and the new Wa must be Na x 2, Na and Na x 2"
+    );
+    let (w0, w1) = wa.split_at(na);
+    let (n0, n1) = wa_new.split_at_mut(na);
+    let end = na & !3;
+    let update = |w: f64, hg: f64| (w + (la_gate * hg - sigma * w) * h).clamp(-wa_max, wa_max);
+    let mut i = 0;
+    // SAFETY: AVX2 and FMA (caller); every load and store is [i, i + 4) with i + 4 ≤ end ≤ na,
+    // inside ha, w0, w1, n0, n1 (each of length na).
+    let (mut t, mut nan) = unsafe {
+        let (lg, sg, hv) = (
+            _mm256_set1_pd(la_gate),
+            _mm256_set1_pd(sigma),
+            _mm256_set1_pd(h),
+        );
+        let (lo, hi) = (_mm256_set1_pd(-wa_max), _mm256_set1_pd(wa_max));
+        let (g0, g1) = (_mm256_set1_pd(grad[0]), _mm256_set1_pd(grad[1]));
+        // max(lo, x) then min(hi, ·): x when x is NaN or inside, as f64::clamp.
+        let upd = |w: __m256d, hg: __m256d| {
+            let dw = _mm256_sub_pd(_mm256_mul_pd(lg, hg), _mm256_mul_pd(sg, w));
+            _mm256_min_pd(
+                hi,
+                _mm256_max_pd(lo, _mm256_add_pd(w, _mm256_mul_pd(dw, hv))),
+            )
+        };
+        let mut t = _mm_setzero_pd();
+        let mut nan = _mm256_setzero_pd();
+        while i < end {
+            let hb = _mm256_loadu_pd(ha.as_ptr().add(i));
+            let a = upd(_mm256_loadu_pd(w0.as_ptr().add(i)), _mm256_mul_pd(hb, g0));
+            let b = upd(_mm256_loadu_pd(w1.as_ptr().add(i)), _mm256_mul_pd(hb, g1));
+            _mm256_storeu_pd(n0.as_mut_ptr().add(i), a);
+            _mm256_storeu_pd(n1.as_mut_ptr().add(i), b);
+            nan = _mm256_or_pd(nan, _mm256_cmp_pd::<_CMP_UNORD_Q>(a, b));
+            // Lanes 0 and 2: fma(w_i, h_i, w_{i+1}·h_{i+1}) and fma(w_{i+2}, h_{i+2}, w_{i+3}·h_{i+3}).
+            let fa = _mm256_fmadd_pd(a, hb, _mm256_permute_pd::<0b0101>(_mm256_mul_pd(a, hb)));
+            let fb = _mm256_fmadd_pd(b, hb, _mm256_permute_pd::<0b0101>(_mm256_mul_pd(b, hb)));
+            let u = _mm256_unpacklo_pd(fa, fb); // [fa0, fb0, fa2, fb2]
+            t = _mm_add_pd(t, _mm256_castpd256_pd128(u));
+            t = _mm_add_pd(t, _mm256_extractf128_pd::<1>(u));
+            i += 4;
+        }
+        let mut tt = [0.0; 2];
+        _mm_storeu_pd(tt.as_mut_ptr(), t);
+        (tt, _mm256_movemask_pd(nan) != 0)
+    };
+    for k in end..na {
+        let a = update(w0[k], ha[k] * grad[0]);
+        let b = update(w1[k], ha[k] * grad[1]);
+        n0[k] = a;
+        n1[k] = b;
+        nan |= a.is_nan() | b.is_nan();
+        t[0] = a.mul_add(ha[k], t[0]);
+        t[1] = b.mul_add(ha[k], t[1]);
+    }
+    (t, nan)
+}
+
 /// `Σ_i w_i·h_i` in the order of OpenBLAS's `dgemv_n` for a 2-row matrix (what numpy's
 /// `Wa.T @ Ha` calls for `n = 2`): per group of four terms
 /// `t += fma(w_i, h_i, w_{i+1}·h_{i+1})`, `t += fma(w_{i+2}, h_{i+2}, w_{i+3}·h_{i+3})`, the
@@ -218,6 +309,57 @@ mod tests {
             let (a, b) = gemv_columns2(&w0, &w1, &h);
             assert_eq!(a.to_bits(), gemv_column(&w0, &h).to_bits(), "n = {n}");
             assert_eq!(b.to_bits(), gemv_column(&w1, &h).to_bits(), "n = {n}");
+        }
+    }
+
+    /// The fused AVX2 pass gives the bits of `actor_update_gated` and of `gemv_column` on the
+    /// new weights, and reports NaN exactly when a new weight is NaN.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn fused_update_and_sums_equal_the_separate_steps() {
+        if !crate::exp::has_avx2_fma() {
+            return;
+        }
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut u = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for na in [1, 3, 4, 5, 8, 13, 64, 67] {
+            for (wa_max, e_scale) in [(100.0, 1.0), (0.05, 50.0), (100.0, f64::INFINITY)] {
+                let wa = DMatrix::from_fn(na, 2, |_, _| 0.1 * u());
+                let ha = DVector::from_fn(na, |i, _| if i == 1 { 0.0 } else { u().abs() });
+                let e = DVector::from_vec(vec![e_scale * u(), u()]);
+                let qe = DVector::from_vec(vec![1.0, 0.5]);
+                let (la_gate, sigma, h) = (3.0 * u().abs(), 0.01, 1e-3);
+                let mut want = DMatrix::zeros(na, 2);
+                actor_update_gated(&wa, &ha, &e, &qe, la_gate, sigma, h, wa_max, &mut want);
+                let grad = [2.0 * (qe[0] * e[0]), 2.0 * (qe[1] * e[1])];
+                let mut got = DMatrix::zeros(na, 2);
+                // SAFETY: AVX2 and FMA are available (checked above).
+                let (sums, nan) = unsafe {
+                    actor_update_compensation2_avx2(
+                        wa.as_slice(),
+                        ha.as_slice(),
+                        grad,
+                        la_gate,
+                        sigma,
+                        h,
+                        wa_max,
+                        got.as_mut_slice(),
+                    )
+                };
+                let bits = |m: &DMatrix<f64>| m.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&got), bits(&want), "na = {na}, wa_max = {wa_max}");
+                assert_eq!(nan, want.iter().any(|w| w.is_nan()), "na = {na}");
+                for (j, sum) in sums.iter().enumerate() {
+                    let col = &want.as_slice()[j * na..(j + 1) * na];
+                    let s = gemv_column(col, ha.as_slice());
+                    assert!(sum.to_bits() == s.to_bits() || (sum.is_nan() && s.is_nan()));
+                }
+            }
         }
     }
 

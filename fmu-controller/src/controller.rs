@@ -11,6 +11,8 @@ use serde::de::Error as _;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use thiserror::Error;
 
+#[cfg(target_arch = "x86_64")]
+use crate::actor::actor_update_compensation2_avx2;
 use crate::actor::{actor_gate, actor_update_gated, compensation};
 use crate::backstepping::backstepping;
 use crate::blf::{BlfControl, SingularAllocation, fma_chain, fma_chain_rev};
@@ -526,6 +528,11 @@ impl<M: ControlAffine> LearningController<M> {
         // X_k straight into the tentative state (step 3 stores it there; on an error the
         // tentative state is dropped), where the model reads it: no scratch copy.
         s.x.as_mut_slice().copy_from_slice(x);
+        // Whether a new actor weight is NaN, if the update already found out (see
+        // `result_is_finite`).
+        #[cfg_attr(not(target_arch = "x86_64"), allow(unused_mut))]
+        let mut wa_nan: Option<bool> = None;
+
         // 1. Learn from the last interval.
         if c.samples == 0 {
             s.wc.copy_from(&c.wc);
@@ -584,13 +591,44 @@ impl<M: ControlAffine> LearningController<M> {
             s.outputs.phi = step.phi;
             // Actor (actor_update).
             let la_gate = cfg.la * actor_gate(step.phi, cfg.kappa);
-            actor_update_gated(
-                &c.wa, &sc.ha, &sc.e, &cfg.qe, la_gate, cfg.sigma, h, cfg.wa_max, &mut s.wa,
-            );
-            if cfg.learning {
-                compensation(&s.wa, &sc.ha, cfg.fhat_max, &mut s.outputs.fhat);
-            } else {
-                s.outputs.fhat.fill(0.0);
+            #[cfg(target_arch = "x86_64")]
+            if AVX2 && n == 2 {
+                // The update and the compensation sums in one pass (the same operations).
+                let (e, qe) = (sc.e.as_slice(), cfg.qe.as_slice());
+                let grad = [2.0 * (qe[0] * e[0]), 2.0 * (qe[1] * e[1])];
+                // SAFETY: AVX2 = true only if the CPU has AVX2 and FMA (the caller's contract),
+                // and this is inlined into `sample_avx2`, compiled for them.
+                let (sums, nan) = unsafe {
+                    actor_update_compensation2_avx2(
+                        c.wa.as_slice(),
+                        sc.ha.as_slice(),
+                        grad,
+                        la_gate,
+                        cfg.sigma,
+                        h,
+                        cfg.wa_max,
+                        s.wa.as_mut_slice(),
+                    )
+                };
+                wa_nan = Some(nan);
+                let fhat = s.outputs.fhat.as_mut_slice();
+                for (f, &sum) in fhat.iter_mut().zip(&sums) {
+                    *f = if cfg.learning {
+                        sum.clamp(-cfg.fhat_max, cfg.fhat_max)
+                    } else {
+                        0.0
+                    };
+                }
+            }
+            if wa_nan.is_none() {
+                actor_update_gated(
+                    &c.wa, &sc.ha, &sc.e, &cfg.qe, la_gate, cfg.sigma, h, cfg.wa_max, &mut s.wa,
+                );
+                if cfg.learning {
+                    compensation(&s.wa, &sc.ha, cfg.fhat_max, &mut s.outputs.fhat);
+                } else {
+                    s.outputs.fhat.fill(0.0);
+                }
             }
         }
 
@@ -636,7 +674,7 @@ impl<M: ControlAffine> LearningController<M> {
         // 3. Store.
         s.t = t;
         s.samples = c.samples + 1;
-        if !result_is_finite(s) {
+        if !result_is_finite(s, wa_nan) {
             return Err(self.non_finite_result(t));
         }
         Ok(())
@@ -746,14 +784,20 @@ fn all_finite(v: &[f64]) -> bool {
 }
 
 /// Whether a tentative result is usable: outputs, `Ĵ`, `φ`, `‖e‖` and the weights finite.
+/// `wa_nan`: whether a new actor weight is NaN, if the update found out; the weights are clipped
+/// to the finite `±Wa_max`, so then they are finite exactly when none is NaN.
 #[inline(always)]
-fn result_is_finite(s: &ControllerState) -> bool {
+fn result_is_finite(s: &ControllerState, wa_nan: Option<bool>) -> bool {
     let o = &s.outputs;
+    let wa_finite = match wa_nan {
+        Some(nan) => !nan,
+        None => all_finite(s.wa.as_slice()),
+    };
     all_finite(o.u.as_slice())
         & all_finite(o.fhat.as_slice())
         & (o.j_hat.is_finite() & o.phi.is_finite() & o.residual_norm.is_finite())
         & all_finite(s.wc.as_slice())
-        & all_finite(s.wa.as_slice())
+        & wa_finite
 }
 
 #[derive(Serialize)]
@@ -1111,7 +1155,13 @@ mod tests {
     /// the helicopter's sizes (Nc = 32, Na = 64, n = m = 2) and odd ones.
     #[test]
     fn avx2_and_baseline_paths_agree() {
-        for (n, m, nc, na) in [(2, 2, 32, 64), (3, 4, 37, 13), (1, 1, 16, 5)] {
+        for (n, m, nc, na) in [
+            (2, 2, 32, 64),
+            (2, 2, 13, 10),
+            (2, 3, 32, 7),
+            (3, 4, 37, 13),
+            (1, 1, 16, 5),
+        ] {
             let mut cfg = config(n, nc, na);
             cfg.kb = DVector::from_element(n, 5.0);
             let net =
