@@ -551,10 +551,26 @@ impl<M: ControlAffine> LearningController<M> {
             let (gc, fc, x_prev) = (&c.gc.as_slice()[..n * m], c.fc.as_slice(), c.x.as_slice());
             let fhat_prev = c.outputs.fhat.as_slice();
             let e = &mut sc.e.as_mut_slice()[..n];
-            for (i, ei) in e.iter_mut().enumerate() {
-                let gu = fma_chain_rev(m, |j| (gc[j * n + i], u_prev[j]));
-                let x2_dot_meas = (x[n + i] - x_prev[n + i]) / h;
-                *ei = ((x2_dot_meas - fc[i]) - gu) - fhat_prev[i];
+            if let (Ok(e), Ok(g), Ok(u), Ok(fc), Ok(fh), Ok(xp), Ok(xk)) = (
+                <&mut [f64; 2]>::try_from(&mut *e),
+                <&[f64; 4]>::try_from(gc),
+                <&[f64; 2]>::try_from(u_prev),
+                <&[f64; 2]>::try_from(fc),
+                <&[f64; 2]>::try_from(fhat_prev),
+                <&[f64; 4]>::try_from(x_prev),
+                <&[f64; 4]>::try_from(x),
+            ) {
+                // n = m = 2 on arrays: the loop below unrolled, the same operations
+                // (fma_chain_rev(2, ·) = fma(G_i0, u_0, G_i1·u_1)).
+                let gu = |i: usize| g[i].mul_add(u[0], g[2 + i] * u[1]);
+                let ei = |i: usize| (((xk[2 + i] - xp[2 + i]) / h - fc[i]) - gu(i)) - fh[i];
+                *e = [ei(0), ei(1)];
+            } else {
+                for (i, ei) in e.iter_mut().enumerate() {
+                    let gu = fma_chain_rev(m, |j| (gc[j * n + i], u_prev[j]));
+                    let x2_dot_meas = (x[n + i] - x_prev[n + i]) / h;
+                    *ei = ((x2_dot_meas - fc[i]) - gu) - fhat_prev[i];
+                }
             }
             s.outputs.residual_norm = fma_chain(n, |i| (e[i], e[i])).sqrt();
             // Both layers at X_k (critic: Hn = Hc(X_k) straight into the new state's Hp; actor:

@@ -182,16 +182,26 @@ unsafe fn layer_avx2(
         }
         _mm256_testz_si256(flags, flags) == 0
     };
-    for (kk, hk) in hs.iter_mut().enumerate().skip(i) {
-        let mut sq = 0.0;
-        for (j, &zj) in z.iter().enumerate() {
-            let d = zj - c[j * nrows + kk];
-            sq += d * d;
-        }
-        *hk = exp(-sq / b2);
+    if i < nrows {
+        layer_tail(z, c, nrows, b2, hs, i);
     }
     if flagged {
         layer_cold(z, centers, width, h);
+    }
+}
+
+/// Nodes `first..` of a layer by the scalar loop (the last `rows mod 4` after the AVX2 blocks).
+/// Out of line: inlined, its constants were set up (and kept in registers) even when there is
+/// no tail, as for the default 32 and 64 nodes.
+#[inline(never)]
+fn layer_tail(z: &[f64], c: &[f64], nrows: usize, b2: f64, h: &mut [f64], first: usize) {
+    for (k, hk) in h.iter_mut().enumerate().skip(first) {
+        let mut sq = 0.0;
+        for (j, &zj) in z.iter().enumerate() {
+            let d = zj - c[j * nrows + k];
+            sq += d * d;
+        }
+        *hk = exp(-sq / b2);
     }
 }
 
