@@ -528,10 +528,11 @@ impl<M: ControlAffine> LearningController<M> {
         // X_k straight into the tentative state (step 3 stores it there; on an error the
         // tentative state is dropped), where the model reads it: no scratch copy.
         s.x.as_mut_slice().copy_from_slice(x);
-        // Whether a new actor weight is NaN, if the update already found out (see
+        // Whether a new actor (critic) weight is NaN, if the update already found out (see
         // `result_is_finite`).
         #[cfg_attr(not(target_arch = "x86_64"), allow(unused_mut))]
         let mut wa_nan: Option<bool> = None;
+        let mut wc_nan: Option<bool> = None;
 
         // 1. Learn from the last interval.
         if c.samples == 0 {
@@ -543,7 +544,8 @@ impl<M: ControlAffine> LearningController<M> {
             s.outputs.phi = 0.0;
             s.outputs.residual_norm = 0.0;
         } else {
-            if !(h > 0.0 && h.is_finite()) {
+            // `0 < h < ∞` (NaN fails): two compares (`is_finite` compiled to a bit-test chain).
+            if !(h > 0.0 && h < f64::INFINITY) {
                 return Err(ControllerError::NonPositiveStep { t, t_prev: c.t, h });
             }
             let u_prev = &c.outputs.u.as_slice()[..m];
@@ -565,14 +567,16 @@ impl<M: ControlAffine> LearningController<M> {
                 let gu = |i: usize| g[i].mul_add(u[0], g[2 + i] * u[1]);
                 let ei = |i: usize| (((xk[2 + i] - xp[2 + i]) / h - fc[i]) - gu(i)) - fh[i];
                 *e = [ei(0), ei(1)];
+                // fma_chain(2, e_i·e_i)
+                s.outputs.residual_norm = e[1].mul_add(e[1], e[0] * e[0]).sqrt();
             } else {
                 for (i, ei) in e.iter_mut().enumerate() {
                     let gu = fma_chain_rev(m, |j| (gc[j * n + i], u_prev[j]));
                     let x2_dot_meas = (x[n + i] - x_prev[n + i]) / h;
                     *ei = ((x2_dot_meas - fc[i]) - gu) - fhat_prev[i];
                 }
+                s.outputs.residual_norm = fma_chain(n, |i| (e[i], e[i])).sqrt();
             }
-            s.outputs.residual_norm = fma_chain(n, |i| (e[i], e[i])).sqrt();
             // Both layers at X_k (critic: Hn = Hc(X_k) straight into the new state's Hp; actor:
             // Ha(X_k)); on the AVX2 path in one kernel call.
             let net = &self.network;
@@ -598,11 +602,12 @@ impl<M: ControlAffine> LearningController<M> {
             let cost = residual_cost(&sc.e, &cfg.qe);
             // SAFETY: with AVX2 = true the CPU has AVX2 and FMA (the caller's contract) and this
             // is inlined into `sample_avx2`, compiled for them.
-            let step = unsafe {
+            let (step, nan) = unsafe {
                 critic_update_on::<AVX2>(
                     &c.wc, &c.hp, &s.hp, cost, h, cfg.gamma, cfg.lc, cfg.wc_max, &mut s.wc,
                 )
             };
+            wc_nan = Some(nan);
             s.outputs.j_hat = step.j_hat;
             s.outputs.phi = step.phi;
             // Actor (actor_update).
@@ -690,7 +695,7 @@ impl<M: ControlAffine> LearningController<M> {
         // 3. Store.
         s.t = t;
         s.samples = c.samples + 1;
-        if !result_is_finite(s, wa_nan) {
+        if !result_is_finite(s, wa_nan, wc_nan) {
             return Err(self.non_finite_result(t));
         }
         Ok(())
@@ -800,19 +805,22 @@ fn all_finite(v: &[f64]) -> bool {
 }
 
 /// Whether a tentative result is usable: outputs, `Ĵ`, `φ`, `‖e‖` and the weights finite.
-/// `wa_nan`: whether a new actor weight is NaN, if the update found out; the weights are clipped
-/// to the finite `±Wa_max`, so then they are finite exactly when none is NaN.
+/// `wa_nan` (`wc_nan`): whether a new actor (critic) weight is NaN, if the update found out; the
+/// weights are clipped to the finite `±Wa_max` (`±Wc_max`), so then they are finite exactly
+/// when none is NaN.
 #[inline(always)]
-fn result_is_finite(s: &ControllerState, wa_nan: Option<bool>) -> bool {
+fn result_is_finite(s: &ControllerState, wa_nan: Option<bool>, wc_nan: Option<bool>) -> bool {
     let o = &s.outputs;
-    let wa_finite = match wa_nan {
+    let checked = |nan: Option<bool>, w: &[f64]| match nan {
         Some(nan) => !nan,
-        None => all_finite(s.wa.as_slice()),
+        None => all_finite(w),
     };
+    let wa_finite = checked(wa_nan, s.wa.as_slice());
+    let wc_finite = checked(wc_nan, s.wc.as_slice());
     all_finite(o.u.as_slice())
         & all_finite(o.fhat.as_slice())
         & (o.j_hat.is_finite() & o.phi.is_finite() & o.residual_norm.is_finite())
-        & all_finite(s.wc.as_slice())
+        & wc_finite
         & wa_finite
 }
 

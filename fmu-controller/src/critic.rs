@@ -155,11 +155,13 @@ pub fn critic_update(
     wc_new: &mut DVector<f64>,
 ) -> CriticStep {
     // SAFETY: AVX2 = false uses no CPU feature beyond the baseline.
-    unsafe { critic_update_on::<false>(wc, hp, hn, cost, h, gamma, lc, wc_max, wc_new) }
+    unsafe { critic_update_on::<false>(wc, hp, hn, cost, h, gamma, lc, wc_max, wc_new).0 }
 }
 
 /// [`critic_update`] with the dot products in AVX2 ([`dot_blas_avx2`]) if `AVX2`, else
-/// [`dot_blas`]; they agree bit for bit.
+/// [`dot_blas`]; they agree bit for bit. Also returns whether a new weight is NaN: clipped to
+/// the finite `±Wc_max`, the weights are finite exactly when none is (the controller's
+/// finiteness check, folded into the update loop).
 ///
 /// # Safety
 /// With `AVX2 = true` the CPU must support AVX2 and FMA and the caller must be compiled for
@@ -176,7 +178,7 @@ pub(crate) unsafe fn critic_update_on<const AVX2: bool>(
     lc: f64,
     wc_max: f64,
     wc_new: &mut DVector<f64>,
-) -> CriticStep {
+) -> (CriticStep, bool) {
     let dot = |a: &[f64], b: &[f64]| {
         #[cfg(target_arch = "x86_64")]
         if AVX2 {
@@ -192,12 +194,15 @@ pub(crate) unsafe fn critic_update_on<const AVX2: bool>(
     let norm = 1.0 + dot(hp_s, hp_s);
     let lc_phi = lc * phi;
     let wc_new = wc_new.as_mut_slice();
+    let mut nan = false;
     for ((w_new, &w), &hpi) in wc_new.iter_mut().zip(wc.as_slice()).zip(hp.as_slice()) {
-        *w_new = (w + lc_phi * hpi / norm * h).clamp(-wc_max, wc_max);
+        let v = (w + lc_phi * hpi / norm * h).clamp(-wc_max, wc_max);
+        nan |= v.is_nan();
+        *w_new = v;
     }
     // Python's max(0.0, J): 0.0 unless J > 0.
     let j_hat = if j > 0.0 { j } else { 0.0 };
-    CriticStep { j, jn, phi, j_hat }
+    (CriticStep { j, jn, phi, j_hat }, nan)
 }
 
 #[cfg(test)]
@@ -239,6 +244,28 @@ mod tests {
                 let v = unsafe { dot_blas_avx2(&x, &y) };
                 assert_eq!(v.to_bits(), dot_blas(&x, &y).to_bits(), "n = {n}");
             }
+        }
+    }
+
+    /// The NaN flag of `critic_update_on` is set exactly when a new weight is NaN.
+    #[test]
+    fn nan_flag_reports_nan_weights() {
+        let wc = DVector::from_vec(vec![0.3, -0.7, 0.1]);
+        let hn = DVector::from_vec(vec![0.2, 0.4, 0.6]);
+        let mut wc_new = DVector::zeros(3);
+        for (hp, cost, want) in [
+            (vec![0.1, 0.2, 0.3], 1.5, false),
+            (vec![0.1, 0.2, 0.3], f64::INFINITY, false), // clipped to ±Wc_max: finite
+            (vec![0.0, 0.2, 0.3], f64::NAN, true),
+            (vec![f64::NAN, 0.2, 0.3], 1.5, true),
+        ] {
+            let hp = DVector::from_vec(hp);
+            // SAFETY: AVX2 = false uses no CPU feature beyond the baseline.
+            let (_, nan) = unsafe {
+                critic_update_on::<false>(&wc, &hp, &hn, cost, 1e-3, 0.9, 5.0, 100.0, &mut wc_new)
+            };
+            assert_eq!(nan, want, "{hp}");
+            assert_eq!(nan, wc_new.iter().any(|w| w.is_nan()));
         }
     }
 
