@@ -710,6 +710,24 @@ impl<M: ControlAffine> LearningController<M> {
         ddxd: &[f64],
     ) -> Result<(), ControllerError> {
         let n = self.n;
+        // n = 2 (the helicopter): lengths and finiteness of the 11 inputs in one branch-free
+        // pass over fixed-size arrays; anything else (or a bad input) takes the general checks,
+        // which name the culprit.
+        if n == 2
+            && let (Ok(x), Ok(a), Ok(b), Ok(c)) = (
+                <&[f64; 4]>::try_from(x),
+                <&[f64; 2]>::try_from(xd),
+                <&[f64; 2]>::try_from(dxd),
+                <&[f64; 2]>::try_from(ddxd),
+            )
+        {
+            let v = [
+                t, x[0], x[1], x[2], x[3], a[0], a[1], b[0], b[1], c[0], c[1],
+            ];
+            if all_finite(&v) {
+                return Ok(());
+            }
+        }
         for (input, v, len) in [
             ("x", x, 2 * n),
             ("xd", xd, n),
