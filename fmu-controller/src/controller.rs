@@ -527,7 +527,13 @@ impl<M: ControlAffine> LearningController<M> {
         let sc = &mut self.scratch;
         // X_k straight into the tentative state (step 3 stores it there; on an error the
         // tentative state is dropped), where the model reads it: no scratch copy.
-        s.x.as_mut_slice().copy_from_slice(x);
+        match (
+            <&mut [f64; 4]>::try_from(s.x.as_mut_slice()),
+            <&[f64; 4]>::try_from(x),
+        ) {
+            (Ok(dst), Ok(src)) => *dst = *src, // n = 2: two moves, not a memcpy call
+            _ => copy_out_of_line(s.x.as_mut_slice(), x),
+        }
         // Whether a new actor (critic) weight is NaN, if the update already found out (see
         // `result_is_finite`).
         #[cfg_attr(not(target_arch = "x86_64"), allow(unused_mut))]
@@ -684,13 +690,13 @@ impl<M: ControlAffine> LearningController<M> {
                 &mut s.outputs.u,
             )
             .map_err(|source| ControllerError::Allocation { t, source })?;
-        s.outputs.barrier_reached = s
-            .outputs
-            .z1
-            .as_slice()
-            .iter()
-            .zip(cfg.kb.as_slice())
-            .any(|(z, kb)| z.abs() >= *kb);
+        let (z1, kb) = (s.outputs.z1.as_slice(), cfg.kb.as_slice());
+        let reached = |i: usize| z1[i].abs() >= kb[i];
+        s.outputs.barrier_reached = if let ([_, _], [_, _]) = (z1, kb) {
+            reached(0) | reached(1)
+        } else {
+            z1.iter().zip(kb).any(|(z, kb)| z.abs() >= *kb)
+        };
 
         // 3. Store.
         s.t = t;
@@ -808,6 +814,13 @@ impl<M: ControlAffine> LearningController<M> {
         let v = s.wa.iter().find(|v| !v.is_finite());
         err("Wa".into(), v.copied().unwrap_or(f64::NAN))
     }
+}
+
+/// `dst.copy_from_slice(src)` out of line: inlined, LLVM merges the fixed-size copy beside it
+/// into the same `memcpy` call.
+#[inline(never)]
+fn copy_out_of_line(dst: &mut [f64], src: &[f64]) {
+    dst.copy_from_slice(src);
 }
 
 /// Whether every entry of `v` is finite. Branch-free integer form, so it vectorises: with the
