@@ -542,10 +542,9 @@ impl<M: ControlAffine> LearningController<M> {
 
         // 1. Learn from the last interval.
         if c.samples == 0 {
-            // Slice copies (memcpy) rather than nalgebra's element loops.
-            s.wc.as_mut_slice().copy_from_slice(c.wc.as_slice());
-            s.wa.as_mut_slice().copy_from_slice(c.wa.as_slice());
-            s.hp.as_mut_slice().copy_from_slice(c.hp.as_slice());
+            s.wc.copy_from(&c.wc);
+            s.wa.copy_from(&c.wa);
+            s.hp.copy_from(&c.hp);
             s.outputs.fhat.fill(0.0);
             s.outputs.j_hat = 0.0;
             s.outputs.phi = 0.0;
