@@ -139,10 +139,14 @@ pub(crate) unsafe fn actor_update_compensation2_avx2(
             _mm256_storeu_pd(n0.as_mut_ptr().add(i), a);
             _mm256_storeu_pd(n1.as_mut_ptr().add(i), b);
             nan = _mm256_or_pd(nan, _mm256_cmp_pd::<_CMP_UNORD_Q>(a, b));
-            // Lanes 0 and 2: fma(w_i, h_i, w_{i+1}·h_{i+1}) and fma(w_{i+2}, h_{i+2}, w_{i+3}·h_{i+3}).
-            let fa = _mm256_fmadd_pd(a, hb, _mm256_permute_pd::<0b0101>(_mm256_mul_pd(a, hb)));
-            let fb = _mm256_fmadd_pd(b, hb, _mm256_permute_pd::<0b0101>(_mm256_mul_pd(b, hb)));
-            let u = _mm256_unpacklo_pd(fa, fb); // [fa0, fb0, fa2, fb2]
+            // Even rows [a_i, b_i, a_{i+2}, b_{i+2}], odd rows [a_{i+1}, b_{i+1}, …] and the
+            // matching h: u = [fma(a_i, h_i, a_{i+1}·h_{i+1}), the same for b, then rows
+            // i+2, i+3]: both columns' terms, in the order of their sums.
+            let even = _mm256_unpacklo_pd(a, b);
+            let odd = _mm256_unpackhi_pd(a, b);
+            let h_even = _mm256_movedup_pd(hb);
+            let h_odd = _mm256_permute_pd::<0b1111>(hb);
+            let u = _mm256_fmadd_pd(even, h_even, _mm256_mul_pd(odd, h_odd));
             t = _mm_add_pd(t, _mm256_castpd256_pd128(u));
             t = _mm_add_pd(t, _mm256_extractf128_pd::<1>(u));
             i += 4;
