@@ -11,11 +11,13 @@ use serde::de::Error as _;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use thiserror::Error;
 
+#[cfg(target_arch = "x86_64")]
+use crate::actor::actor_update_compensation2_avx2;
 use crate::actor::{actor_gate, actor_update_gated, compensation};
 use crate::backstepping::backstepping;
 use crate::blf::{BlfControl, SingularAllocation, fma_chain, fma_chain_rev};
 use crate::config::{ConfigError, ControllerConfig};
-use crate::critic::{critic_update, residual_cost};
+use crate::critic::{critic_update_on, residual_cost};
 use crate::network::Network;
 use crate::rbf::rbf_basis_scalar;
 
@@ -218,8 +220,6 @@ impl ControllerState {
 /// Preallocated per-sample buffers.
 #[derive(Debug, Clone)]
 struct Scratch {
-    /// The sample's state as a vector (for the model).
-    x: DVector<f64>,
     /// Residual `e` (length `n`).
     e: DVector<f64>,
     /// Actor features `Ha(X_k)` (length `Na`).
@@ -271,7 +271,6 @@ impl<M: ControlAffine> LearningController<M> {
         let committed = ControllerState::initial(n, m, &network);
         let tentative = committed.clone();
         let scratch = Scratch {
-            x: DVector::zeros(2 * n),
             e: DVector::zeros(n),
             ha: DVector::zeros(config.na),
             z2: DVector::zeros(n),
@@ -406,7 +405,7 @@ impl<M: ControlAffine> LearningController<M> {
     /// 1. Learn from the last interval, `h = t − t_{k−1}` (skipped at `k = 0`: `f̂_0 = 0`,
     ///    weights and `Hp` unchanged, `Ĵ = φ = ‖e‖ = 0`):
     ///    `e = (x2_k − x2_{k−1})/h − Fc(X_{k−1}) − Gc(X_{k−1})·u_{k−1} − f̂_{k−1}`, critic
-    ///    ([`critic_update`] with `Hp` stored, `Hn = Hc(X_k)`, then `Hp ← Hn`), actor
+    ///    ([`critic_update`](crate::critic::critic_update) with `Hp` stored, `Hn = Hc(X_k)`, then `Hp ← Hn`), actor
     ///    ([`actor_update`](crate::actor::actor_update) with `Ha = Ha(X_k)`), `f̂_k = clip(Waᵀ·Ha, ±fhat_max)` if learning
     ///    is on, else 0.
     /// 2. Control law at `X_k`: [`backstepping`], then
@@ -526,16 +525,20 @@ impl<M: ControlAffine> LearningController<M> {
         let c = &self.committed;
         let s = &mut self.tentative;
         let sc = &mut self.scratch;
-        sc.x.copy_from_slice(x);
-        let rbf = |z: &[f64], centers: &DMatrix<f64>, width: f64, out: &mut DVector<f64>| {
-            #[cfg(target_arch = "x86_64")]
-            if AVX2 {
-                // SAFETY: AVX2 = true only if the CPU has AVX2 and FMA (the caller's contract).
-                unsafe { crate::rbf::rbf_basis_avx2(z, centers, width, out) };
-                return;
-            }
-            rbf_basis_scalar(z, centers, width, out);
-        };
+        // X_k straight into the tentative state (step 3 stores it there; on an error the
+        // tentative state is dropped), where the model reads it: no scratch copy.
+        match (
+            <&mut [f64; 4]>::try_from(s.x.as_mut_slice()),
+            <&[f64; 4]>::try_from(x),
+        ) {
+            (Ok(dst), Ok(src)) => *dst = *src, // n = 2: two moves, not a memcpy call
+            _ => copy_out_of_line(s.x.as_mut_slice(), x),
+        }
+        // Whether a new actor (critic) weight is NaN, if the update already found out (see
+        // `result_is_finite`).
+        #[cfg_attr(not(target_arch = "x86_64"), allow(unused_mut))]
+        let mut wa_nan: Option<bool> = None;
+        let mut wc_nan: Option<bool> = None;
 
         // 1. Learn from the last interval.
         if c.samples == 0 {
@@ -547,43 +550,120 @@ impl<M: ControlAffine> LearningController<M> {
             s.outputs.phi = 0.0;
             s.outputs.residual_norm = 0.0;
         } else {
-            if !(h > 0.0 && h.is_finite()) {
+            // `0 < h < ∞` (NaN fails): two compares (`is_finite` compiled to a bit-test chain).
+            if !(h > 0.0 && h < f64::INFINITY) {
                 return Err(ControllerError::NonPositiveStep { t, t_prev: c.t, h });
             }
-            let u_prev = c.outputs.u.as_slice();
-            let (gc, fc, x_prev) = (&c.gc, c.fc.as_slice(), c.x.as_slice());
+            let u_prev = &c.outputs.u.as_slice()[..m];
+            // Column-major Gc: G_ij at gc[j·n + i] (a slice: no nalgebra shape check per entry).
+            let (gc, fc, x_prev) = (&c.gc.as_slice()[..n * m], c.fc.as_slice(), c.x.as_slice());
             let fhat_prev = c.outputs.fhat.as_slice();
             let e = &mut sc.e.as_mut_slice()[..n];
-            for (i, ei) in e.iter_mut().enumerate() {
-                let gu = fma_chain_rev(m, |j| (gc[(i, j)], u_prev[j]));
-                let x2_dot_meas = (x[n + i] - x_prev[n + i]) / h;
-                *ei = ((x2_dot_meas - fc[i]) - gu) - fhat_prev[i];
+            if let (Ok(e), Ok(g), Ok(u), Ok(fc), Ok(fh), Ok(xp), Ok(xk)) = (
+                <&mut [f64; 2]>::try_from(&mut *e),
+                <&[f64; 4]>::try_from(gc),
+                <&[f64; 2]>::try_from(u_prev),
+                <&[f64; 2]>::try_from(fc),
+                <&[f64; 2]>::try_from(fhat_prev),
+                <&[f64; 4]>::try_from(x_prev),
+                <&[f64; 4]>::try_from(x),
+            ) {
+                // n = m = 2 on arrays: the loop below unrolled, the same operations
+                // (fma_chain_rev(2, ·) = fma(G_i0, u_0, G_i1·u_1)).
+                let gu = |i: usize| g[i].mul_add(u[0], g[2 + i] * u[1]);
+                let ei = |i: usize| (((xk[2 + i] - xp[2 + i]) / h - fc[i]) - gu(i)) - fh[i];
+                *e = [ei(0), ei(1)];
+                // fma_chain(2, e_i·e_i)
+                s.outputs.residual_norm = e[1].mul_add(e[1], e[0] * e[0]).sqrt();
+            } else {
+                for (i, ei) in e.iter_mut().enumerate() {
+                    let gu = fma_chain_rev(m, |j| (gc[j * n + i], u_prev[j]));
+                    let x2_dot_meas = (x[n + i] - x_prev[n + i]) / h;
+                    *ei = ((x2_dot_meas - fc[i]) - gu) - fhat_prev[i];
+                }
+                s.outputs.residual_norm = fma_chain(n, |i| (e[i], e[i])).sqrt();
             }
-            s.outputs.residual_norm = fma_chain(n, |i| (e[i], e[i])).sqrt();
-            // Critic: Hn = Hc(X_k) goes straight into the new state's Hp.
-            rbf(x, &self.network.critic_centers, cfg.bc, &mut s.hp);
+            // Both layers at X_k (critic: Hn = Hc(X_k) straight into the new state's Hp; actor:
+            // Ha(X_k)); on the AVX2 path in one kernel call.
+            let net = &self.network;
+            #[cfg(target_arch = "x86_64")]
+            if AVX2 {
+                // SAFETY: AVX2 = true only if the CPU has AVX2 and FMA (the caller's contract).
+                unsafe {
+                    crate::rbf::rbf_basis2_avx2(
+                        x,
+                        &net.critic_centers,
+                        cfg.bc,
+                        &mut s.hp,
+                        &net.actor_centers,
+                        cfg.ba,
+                        &mut sc.ha,
+                    )
+                };
+            }
+            if !AVX2 || cfg!(not(target_arch = "x86_64")) {
+                rbf_basis_scalar(x, &net.critic_centers, cfg.bc, &mut s.hp);
+                rbf_basis_scalar(x, &net.actor_centers, cfg.ba, &mut sc.ha);
+            }
             let cost = residual_cost(&sc.e, &cfg.qe);
-            let step = critic_update(
-                &c.wc, &c.hp, &s.hp, cost, h, cfg.gamma, cfg.lc, cfg.wc_max, &mut s.wc,
-            );
+            // SAFETY: with AVX2 = true the CPU has AVX2 and FMA (the caller's contract) and this
+            // is inlined into `sample_avx2`, compiled for them.
+            let (step, nan) = unsafe {
+                critic_update_on::<AVX2>(
+                    &c.wc, &c.hp, &s.hp, cost, h, cfg.gamma, cfg.lc, cfg.wc_max, &mut s.wc,
+                )
+            };
+            wc_nan = Some(nan);
             s.outputs.j_hat = step.j_hat;
             s.outputs.phi = step.phi;
-            // Actor (actor_update, its gate first: `tanh` overlaps the RBF layer).
+            // Actor (actor_update).
             let la_gate = cfg.la * actor_gate(step.phi, cfg.kappa);
-            rbf(x, &self.network.actor_centers, cfg.ba, &mut sc.ha);
-            actor_update_gated(
-                &c.wa, &sc.ha, &sc.e, &cfg.qe, la_gate, cfg.sigma, h, cfg.wa_max, &mut s.wa,
-            );
-            if cfg.learning {
-                compensation(&s.wa, &sc.ha, cfg.fhat_max, &mut s.outputs.fhat);
-            } else {
-                s.outputs.fhat.fill(0.0);
+            #[cfg(target_arch = "x86_64")]
+            if AVX2 && n == 2 {
+                // The update and the compensation sums in one pass (the same operations).
+                let (e, qe) = (sc.e.as_slice(), cfg.qe.as_slice());
+                let grad = [2.0 * (qe[0] * e[0]), 2.0 * (qe[1] * e[1])];
+                // SAFETY: AVX2 = true only if the CPU has AVX2 and FMA (the caller's contract),
+                // and this is inlined into `sample_avx2`, compiled for them.
+                let (sums, nan) = unsafe {
+                    actor_update_compensation2_avx2(
+                        c.wa.as_slice(),
+                        sc.ha.as_slice(),
+                        grad,
+                        la_gate,
+                        cfg.sigma,
+                        h,
+                        cfg.wa_max,
+                        s.wa.as_mut_slice(),
+                    )
+                };
+                wa_nan = Some(nan);
+                let fhat = s.outputs.fhat.as_mut_slice();
+                for (f, &sum) in fhat.iter_mut().zip(&sums) {
+                    *f = if cfg.learning {
+                        sum.clamp(-cfg.fhat_max, cfg.fhat_max)
+                    } else {
+                        0.0
+                    };
+                }
+            }
+            if wa_nan.is_none() {
+                actor_update_gated(
+                    &c.wa, &sc.ha, &sc.e, &cfg.qe, la_gate, cfg.sigma, h, cfg.wa_max, &mut s.wa,
+                );
+                if cfg.learning {
+                    compensation(&s.wa, &sc.ha, cfg.fhat_max, &mut s.outputs.fhat);
+                } else {
+                    s.outputs.fhat.fill(0.0);
+                }
             }
         }
 
         // 2. Control law at X_k.
-        self.model.drift(&sc.x, &mut s.fc);
-        self.model.input_matrix(&sc.x, &mut s.gc);
+        // One evaluation of the shared model terms (same expressions, so the same bits as
+        // `drift` then `input_matrix`).
+        self.model
+            .drift_and_input_matrix(&s.x, &mut s.fc, &mut s.gc);
         backstepping(
             &x[..n],
             &x[n..],
@@ -610,19 +690,18 @@ impl<M: ControlAffine> LearningController<M> {
                 &mut s.outputs.u,
             )
             .map_err(|source| ControllerError::Allocation { t, source })?;
-        s.outputs.barrier_reached = s
-            .outputs
-            .z1
-            .as_slice()
-            .iter()
-            .zip(cfg.kb.as_slice())
-            .any(|(z, kb)| z.abs() >= *kb);
+        let (z1, kb) = (s.outputs.z1.as_slice(), cfg.kb.as_slice());
+        let reached = |i: usize| z1[i].abs() >= kb[i];
+        s.outputs.barrier_reached = if let ([_, _], [_, _]) = (z1, kb) {
+            reached(0) | reached(1)
+        } else {
+            z1.iter().zip(kb).any(|(z, kb)| z.abs() >= *kb)
+        };
 
         // 3. Store.
-        s.x.copy_from(&sc.x);
         s.t = t;
         s.samples = c.samples + 1;
-        if !result_is_finite(s) {
+        if !result_is_finite(s, wa_nan, wc_nan) {
             return Err(self.non_finite_result(t));
         }
         Ok(())
@@ -637,6 +716,24 @@ impl<M: ControlAffine> LearningController<M> {
         ddxd: &[f64],
     ) -> Result<(), ControllerError> {
         let n = self.n;
+        // n = 2 (the helicopter): lengths and finiteness of the 11 inputs in one branch-free
+        // pass over fixed-size arrays; anything else (or a bad input) takes the general checks,
+        // which name the culprit.
+        if n == 2
+            && let (Ok(x), Ok(a), Ok(b), Ok(c)) = (
+                <&[f64; 4]>::try_from(x),
+                <&[f64; 2]>::try_from(xd),
+                <&[f64; 2]>::try_from(dxd),
+                <&[f64; 2]>::try_from(ddxd),
+            )
+        {
+            let v = [
+                t, x[0], x[1], x[2], x[3], a[0], a[1], b[0], b[1], c[0], c[1],
+            ];
+            if all_finite(&v) {
+                return Ok(());
+            }
+        }
         for (input, v, len) in [
             ("x", x, 2 * n),
             ("xd", xd, n),
@@ -719,6 +816,13 @@ impl<M: ControlAffine> LearningController<M> {
     }
 }
 
+/// `dst.copy_from_slice(src)` out of line: inlined, LLVM merges the fixed-size copy beside it
+/// into the same `memcpy` call.
+#[inline(never)]
+fn copy_out_of_line(dst: &mut [f64], src: &[f64]) {
+    dst.copy_from_slice(src);
+}
+
 /// Whether every entry of `v` is finite. Branch-free integer form, so it vectorises: with the
 /// sign cleared, adding one to the exponent field carries into bit 63 exactly when the exponent
 /// is all ones (±∞, NaN).
@@ -732,14 +836,23 @@ fn all_finite(v: &[f64]) -> bool {
 }
 
 /// Whether a tentative result is usable: outputs, `Ĵ`, `φ`, `‖e‖` and the weights finite.
+/// `wa_nan` (`wc_nan`): whether a new actor (critic) weight is NaN, if the update found out; the
+/// weights are clipped to the finite `±Wa_max` (`±Wc_max`), so then they are finite exactly
+/// when none is NaN.
 #[inline(always)]
-fn result_is_finite(s: &ControllerState) -> bool {
+fn result_is_finite(s: &ControllerState, wa_nan: Option<bool>, wc_nan: Option<bool>) -> bool {
     let o = &s.outputs;
+    let checked = |nan: Option<bool>, w: &[f64]| match nan {
+        Some(nan) => !nan,
+        None => all_finite(w),
+    };
+    let wa_finite = checked(wa_nan, s.wa.as_slice());
+    let wc_finite = checked(wc_nan, s.wc.as_slice());
     all_finite(o.u.as_slice())
         & all_finite(o.fhat.as_slice())
         & (o.j_hat.is_finite() & o.phi.is_finite() & o.residual_norm.is_finite())
-        & all_finite(s.wc.as_slice())
-        & all_finite(s.wa.as_slice())
+        & wc_finite
+        & wa_finite
 }
 
 #[derive(Serialize)]
@@ -1097,7 +1210,13 @@ mod tests {
     /// the helicopter's sizes (Nc = 32, Na = 64, n = m = 2) and odd ones.
     #[test]
     fn avx2_and_baseline_paths_agree() {
-        for (n, m, nc, na) in [(2, 2, 32, 64), (3, 4, 37, 13), (1, 1, 16, 5)] {
+        for (n, m, nc, na) in [
+            (2, 2, 32, 64),
+            (2, 2, 13, 10),
+            (2, 3, 32, 7),
+            (3, 4, 37, 13),
+            (1, 1, 16, 5),
+        ] {
             let mut cfg = config(n, nc, na);
             cfg.kb = DVector::from_element(n, 5.0);
             let net =
