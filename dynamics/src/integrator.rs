@@ -247,29 +247,53 @@ fn steps_verb(estimated: &bool) -> &'static str {
     }
 }
 
-/// `Σ_j coef[j]·k[j][i]` in the summation order of OpenBLAS `dgemv_n` for 4-row matrices on
-/// the reference stack (see the module docs).
+/// `Σ_j coef[j]·k[j]` for every component, in the summation order of OpenBLAS `dgemv_n` for
+/// 4-row matrices on the reference stack (see the module docs).
+///
+/// The number of stages `S` is a constant, so the blocking below is resolved at compile time
+/// and every component runs the same straight-line code (which the compiler turns into packed
+/// operations across the `D` components: lane-wise the same IEEE operations, so the same bits
+/// as one component at a time).
 #[inline(always)]
-fn combine<const D: usize>(k: &[[f64; D]; N_STAGES + 1], coef: &[f64], i: usize) -> f64 {
-    let s = coef.len();
-    let mut y = 0.0;
+fn combine<const D: usize, const S: usize>(
+    k: &[[f64; D]; N_STAGES + 1],
+    coef: &[f64; S],
+) -> [f64; D] {
+    let mut y = [0.0; D];
     let mut j = 0;
-    while j + 4 <= s {
-        let mut t = k[j + 1][i] * coef[j + 1];
-        t = k[j][i].mul_add(coef[j], t);
-        t = k[j + 2][i].mul_add(coef[j + 2], t);
-        t = k[j + 3][i].mul_add(coef[j + 3], t);
-        y += t;
+    while j + 4 <= S {
+        for i in 0..D {
+            let mut t = k[j + 1][i] * coef[j + 1];
+            t = k[j][i].mul_add(coef[j], t);
+            t = k[j + 2][i].mul_add(coef[j + 2], t);
+            t = k[j + 3][i].mul_add(coef[j + 3], t);
+            y[i] += t;
+        }
         j += 4;
     }
-    if (s - j) & 2 != 0 {
-        y += k[j][i].mul_add(coef[j], k[j + 1][i] * coef[j + 1]);
+    if (S - j) & 2 != 0 {
+        for i in 0..D {
+            y[i] += k[j][i].mul_add(coef[j], k[j + 1][i] * coef[j + 1]);
+        }
         j += 2;
     }
-    if (s - j) & 1 != 0 {
-        y += k[j][i] * coef[j];
+    if (S - j) & 1 != 0 {
+        for i in 0..D {
+            y[i] += k[j][i] * coef[j];
+        }
     }
     y
+}
+
+/// Row `s` of `A`, its first `s` entries, as an array of constant length.
+const fn a_row<const S: usize>() -> [f64; S] {
+    let mut row = [0.0; S];
+    let mut j = 0;
+    while j < S {
+        row[j] = A[S][j];
+        j += 1;
+    }
+    row
 }
 
 /// scipy's `norm`: `np.linalg.norm(x) / x.size ** 0.5`, with the dot product as a sequential
@@ -501,11 +525,11 @@ impl<const D: usize> DormandPrince<D> {
                         what: "derivative",
                     });
                 }
+                let e = combine(&self.k, &E);
                 let mut ratio = [0.0; D];
                 for i in 0..D {
                     let scale = atol + yc[i].abs().max(y_new[i].abs()) * rtol;
-                    let err = combine(&self.k, &E, i) * step;
-                    ratio[i] = err / scale;
+                    ratio[i] = (e[i] * step) / scale;
                 }
                 let error_norm = rms_norm(&ratio);
                 if error_norm.is_nan() {
@@ -561,21 +585,38 @@ impl<const D: usize> DormandPrince<D> {
     ) -> [f64; D] {
         let k = &mut self.k;
         k[0] = *f0;
-        for s in 1..N_STAGES {
-            let mut ys = [0.0; D];
-            for i in 0..D {
-                let dy = combine(k, &A[s][..s], i) * h;
-                ys[i] = y[i] + dy;
-            }
-            k[s] = f(t + C[s] * h, &ys);
-        }
+        // The five intermediate stages written out, so each combination has a constant number
+        // of terms (no loop over `s`, no blocking decided at run time).
+        k[1] = f(t + C[1] * h, &stage_state(k, &a_row::<1>(), y, h));
+        k[2] = f(t + C[2] * h, &stage_state(k, &a_row::<2>(), y, h));
+        k[3] = f(t + C[3] * h, &stage_state(k, &a_row::<3>(), y, h));
+        k[4] = f(t + C[4] * h, &stage_state(k, &a_row::<4>(), y, h));
+        k[5] = f(t + C[5] * h, &stage_state(k, &a_row::<5>(), y, h));
+        let b = combine(k, &B);
         let mut y_new = [0.0; D];
         for i in 0..D {
-            y_new[i] = y[i] + h * combine(k, &B, i);
+            y_new[i] = y[i] + h * b[i];
         }
         k[N_STAGES] = f(t + h, &y_new);
         y_new
     }
+}
+
+/// The state of an intermediate stage: `y + (Σ_j a[j]·K[j])·h`, as scipy's
+/// `y + dy` with `dy = np.dot(K[:s].T, a[:s]) * h`.
+#[inline(always)]
+fn stage_state<const D: usize, const S: usize>(
+    k: &[[f64; D]; N_STAGES + 1],
+    a: &[f64; S],
+    y: &[f64; D],
+    h: f64,
+) -> [f64; D] {
+    let c = combine(k, a);
+    let mut ys = [0.0; D];
+    for i in 0..D {
+        ys[i] = y[i] + c[i] * h;
+    }
+    ys
 }
 
 /// scipy `select_initial_step` (Hairer, Nørsett & Wanner, Sec. II.4) for the forward direction.
@@ -990,11 +1031,22 @@ mod tests {
             }
         }
         // Exact small integers: any order gives the plain dot product.
-        let coef = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0];
-        for s in 1..=7 {
-            let want: f64 = (0..s).map(|j| k[j][1] * coef[j]).sum();
-            assert_eq!(combine(&k, &coef[..s], 1), want);
+        fn check<const S: usize>(k: &[[f64; 4]; 7]) {
+            let coef: [f64; S] = std::array::from_fn(|j| (j + 1) as f64);
+            let got = combine(k, &coef);
+            for (i, g) in got.iter().enumerate() {
+                let want: f64 = (0..S).map(|j| k[j][i] * coef[j]).sum();
+                assert_eq!(*g, want, "S = {S}, i = {i}");
+            }
         }
+        check::<1>(&k);
+        check::<2>(&k);
+        check::<3>(&k);
+        check::<4>(&k);
+        check::<5>(&k);
+        check::<6>(&k);
+        check::<7>(&k);
+        assert_eq!(a_row::<3>(), [A[3][0], A[3][1], A[3][2]]);
         assert_eq!(rms_norm(&[3.0, 4.0, 0.0, 0.0]), 2.5);
         assert_eq!(next_up(1.0), 1.0 + f64::EPSILON);
         assert_eq!(next_up(0.0), f64::from_bits(1));
