@@ -197,9 +197,52 @@ impl HelicopterParams {
 /// 0.0103 ulp. (Measured: over 45 million squares within 0.015 ulp of a midpoint, `pow` and
 /// `x * x` differ only within 0.0088 ulp of it.) That cuts the `pow` path from about 10 % of
 /// inputs to 4 %.
+///
+/// The common range `1e-13 ≤ x² ≤ 1e13` takes a shorter test with the same outcome (see
+/// [`SQUARE_FAST_T`]); everything else the general one.
 #[inline(always)]
 pub fn square_as_pow(x: f64) -> f64 {
     let r = x * x;
+    let bits = r.to_bits();
+    // 1e-13 ≤ r ≤ 1e13 (r is never negative; NaN bit patterns lie above both ends) and r not a
+    // power of two (mantissa bits not all zero).
+    if bits.wrapping_sub(SQUARE_FAST_LO) <= SQUARE_FAST_HI - SQUARE_FAST_LO && bits << 12 != 0 {
+        let residual = x.mul_add(x, -r); // exact: x² − r
+        // SQUARE_FAST_T·ulp(r), built from r's exponent: ulp(r) = 2^(e−52) here.
+        let limit = f64::from_bits((bits & EXPONENT_MASK).wrapping_add(SQUARE_FAST_T_OFFSET));
+        if residual.abs() <= limit {
+            return r;
+        }
+        return crate::glibc::pow2(x);
+    }
+    square_as_pow_general(x, r)
+}
+
+/// Bits of `1e-13`, the lower end of [`square_as_pow`]'s fast range.
+const SQUARE_FAST_LO: u64 = 0x3d3c_25c2_6849_7682;
+/// Bits of `1e13`, its upper end.
+const SQUARE_FAST_HI: u64 = 0x42a2_309c_e540_0000;
+/// The exponent field of an `f64`.
+const EXPONENT_MASK: u64 = 0x7ff0_0000_0000_0000;
+
+/// `RD(0.5 − 0.02)`: the largest `f64` not above `0.5 − c`, `c` the `f64` nearest 0.02
+/// (it is the `f64` nearest 0.48).
+///
+/// Why the fast test of [`square_as_pow`] is the general one: in `[1e-13, 1e13]`, for `r` not a
+/// power of two, `ulp = next_up(r) − r = 2^(e−52)` exactly and the residual `ρ` is exact with
+/// `|ρ| ≤ ulp/2`, so with `s = |ρ|/ulp ∈ [0, 1/2]` the general test `|0.5·ulp − |ρ|| ≥ c·ulp`
+/// reads `fl(1/2 − s) ≥ c` (scaling by a power of two is exact; the outer `abs` is of a
+/// non-negative number). For `s ≥ 1/4` the subtraction is exact (Sterbenz) and the test is
+/// `s ≤ 1/2 − c`; for `s < 1/4` both that and the original test hold (`fl(1/2 − s) ≥ 1/4 > c`).
+/// As `s` is an `f64`, `s ≤ 1/2 − c` is `s ≤ RD(1/2 − c)`, i.e. `|ρ| ≤ SQUARE_FAST_T·ulp`.
+pub const SQUARE_FAST_T: f64 = f64::from_bits(0x3fde_b851_eb85_1eb8);
+/// `bits(SQUARE_FAST_T·2^(e−52)) = bits(2^e) + SQUARE_FAST_T_OFFSET` (for `e ≥ −968`): the
+/// exponent of `SQUARE_FAST_T` is −2, so the offset moves it by `e − 54`.
+const SQUARE_FAST_T_OFFSET: u64 = 0x3fde_b851_eb85_1eb8u64.wrapping_sub(1075 << 52);
+
+/// The general test of [`square_as_pow`] (any `x`), given `r = x * x`.
+#[inline(always)]
+fn square_as_pow_general(x: f64, r: f64) -> f64 {
     // Normal, non-power-of-two results only: there the ulp is uniform around r.
     if r.is_finite() && r >= 1e-290 && (r.to_bits() & ((1u64 << 52) - 1)) != 0 {
         let residual = x.mul_add(x, -r); // exact: x² − r
@@ -689,6 +732,56 @@ mod tests {
             }
         }
         assert!(in_band > 50_000, "{in_band}");
+    }
+
+    /// The fast test of `square_as_pow` gives the general test's answer: the constants, and
+    /// both on random squares across the fast range and its edges, near the 0.48-ulp limit.
+    #[test]
+    fn square_as_pow_fast_test_is_the_general_one() {
+        assert_eq!(SQUARE_FAST_LO, 1e-13f64.to_bits());
+        assert_eq!(SQUARE_FAST_HI, 1e13f64.to_bits());
+        // T ≤ 0.5 − 0.02 < next_up(T) (both subtractions from 0.5 are exact: Sterbenz).
+        let t = SQUARE_FAST_T;
+        assert!(0.5 - t >= 0.02 && 0.5 - f64::from_bits(t.to_bits() + 1) < 0.02);
+        for e in [-44, -1, 0, 1, 43] {
+            let p = 2f64.powi(e);
+            let want = t * 2f64.powi(e - 52);
+            let got =
+                f64::from_bits((p.to_bits() & EXPONENT_MASK).wrapping_add(SQUARE_FAST_T_OFFSET));
+            assert_eq!(got, want, "e = {e}");
+        }
+        let mut s: u64 = 0x1234_5678_9abc_def1;
+        let (mut near_limit, mut pow_path) = (0, 0);
+        for k in 0..4_000_000u32 {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            let u = (s >> 11) as f64 / (1u64 << 53) as f64;
+            let x = match k % 4 {
+                0 => 1.0 - 0.4 * u,
+                1 => 20.0 * u - 10.0,
+                2 => (1.0 + u) * 2f64.powi((k % 50) as i32 - 25),
+                // Around the range ends 1e-13 and 1e13 (x near 3.16e-7 and 3.16e6).
+                _ => {
+                    [3.1622776601683794e-7, 3162277.6601683795][(k / 4 % 2) as usize]
+                        * (1.0 + (u - 0.5) * 1e-6)
+                }
+            };
+            let r = x * x;
+            let ulp = f64::from_bits(r.to_bits() + 1) - r;
+            let s_ulp = x.mul_add(x, -r).abs() / ulp;
+            near_limit += usize::from((s_ulp - 0.48).abs() < 1e-3);
+            pow_path += usize::from(s_ulp > 0.48);
+            assert_eq!(
+                square_as_pow(x).to_bits(),
+                square_as_pow_general(x, r).to_bits(),
+                "x = {x:e}"
+            );
+        }
+        assert!(
+            near_limit > 1000 && pow_path > 10_000,
+            "{near_limit} {pow_path}"
+        );
     }
 
     #[test]
