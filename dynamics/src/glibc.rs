@@ -658,7 +658,10 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     let ax = x.abs();
     let u = SC_BIG + ax;
     let i = ((u.to_bits() as u32) << 2) as usize;
-    let t = &SINCOS_TAB[i..i + 4];
+    // The low bits of u are round(|x|·128) ≤ 109 (|x| < 109.5/128), so i + 4 ≤ 440.
+    debug_assert!(i + 4 <= SINCOS_TAB.len());
+    // SAFETY: in bounds, as just argued (saves the bounds check on every evaluation).
+    let t = unsafe { SINCOS_TAB.get_unchecked(i..i + 4) };
     let (sn, ssn, cs, ccs) = (
         f64::from_bits(t[0]),
         f64::from_bits(t[1]),
