@@ -381,8 +381,12 @@ impl Helicopter {
         tau: &[f64; 2],
         h: f64,
     ) -> Result<StepStats, IntegratorError> {
+        #[cfg(target_arch = "x86_64")]
+        if crate::integrator::has_fma() {
+            // SAFETY: the CPU has FMA.
+            return unsafe { self.integrate_fma(integrator, t0, x, u, tau, h) };
+        }
         let held = HeldInputs::new(&self.params, u, tau);
-        // Inlined into the integrator, so it is compiled with the integrator's FMA.
         integrator.integrate(
             #[inline(always)]
             |_, x| held.derivative(x),
@@ -390,6 +394,37 @@ impl Helicopter {
             x,
             h,
         )
+    }
+
+    /// [`integrate`](Self::integrate) on a CPU with FMA: the held inputs are computed with
+    /// FMA instructions too (not through libm's `fma`), and the integrator's FMA body is
+    /// entered directly, without a second feature check. Same operations, same bits.
+    ///
+    /// # Safety
+    /// The CPU must support FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "fma")]
+    unsafe fn integrate_fma(
+        &self,
+        integrator: &mut DormandPrince<4>,
+        t0: f64,
+        x: &mut [f64; 4],
+        u: &[f64; 2],
+        tau: &[f64; 2],
+        h: f64,
+    ) -> Result<StepStats, IntegratorError> {
+        let held = HeldInputs::new(&self.params, u, tau);
+        // SAFETY: the CPU has FMA (this function's precondition). The closure is inlined into
+        // the integrator, so it is compiled with FMA as well.
+        unsafe {
+            integrator.integrate_fma(
+                #[inline(always)]
+                |_, x| held.derivative(x),
+                t0,
+                x,
+                h,
+            )
+        }
     }
 }
 

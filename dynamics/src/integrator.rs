@@ -307,6 +307,19 @@ fn rms_norm<const D: usize>(x: &[f64; D]) -> f64 {
     sum.sqrt() / (D as f64).sqrt()
 }
 
+/// `a.max(b)` for operands that are not NaN (one compare-select; `f64::max` must also handle
+/// NaN). Equal to `f64::max` whenever neither is NaN and they are not zeros of opposite signs.
+#[inline(always)]
+fn max_not_nan(a: f64, b: f64) -> f64 {
+    if a > b { a } else { b }
+}
+
+/// `a.min(b)` for operands that are not NaN, like [`max_not_nan`].
+#[inline(always)]
+fn min_not_nan(a: f64, b: f64) -> f64 {
+    if a < b { a } else { b }
+}
+
 /// Whether the CPU has FMA (cached by the standard library after the first call).
 #[cfg(target_arch = "x86_64")]
 #[inline]
@@ -326,9 +339,11 @@ fn next_up(t: f64) -> f64 {
     }
 }
 
+/// Whether every component is finite; without early exit, so the test is branch-free (and
+/// can be packed) instead of one branch per component.
 #[inline(always)]
 fn all_finite<const D: usize>(x: &[f64; D]) -> bool {
-    x.iter().all(|v| v.is_finite())
+    x.iter().fold(true, |ok, v| ok & v.is_finite())
 }
 
 /// Embedded Dormand–Prince 5(4) integrator for a `D`-dimensional state, one scipy `solve_ivp`
@@ -407,7 +422,7 @@ impl<const D: usize> DormandPrince<D> {
     /// The CPU must support FMA.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "fma")]
-    unsafe fn integrate_fma(
+    pub(crate) unsafe fn integrate_fma(
         &mut self,
         f: impl FnMut(f64, &[f64; D]) -> [f64; D],
         t0: f64,
@@ -528,7 +543,8 @@ impl<const D: usize> DormandPrince<D> {
                 let e = combine(&self.k, &E);
                 let mut ratio = [0.0; D];
                 for i in 0..D {
-                    let scale = atol + yc[i].abs().max(y_new[i].abs()) * rtol;
+                    // Both finite (checked), so the NaN-free maximum is `max`.
+                    let scale = atol + max_not_nan(yc[i].abs(), y_new[i].abs()) * rtol;
                     ratio[i] = (e[i] * step) / scale;
                 }
                 let error_norm = rms_norm(&ratio);
@@ -653,7 +669,8 @@ fn select_initial_step<const D: usize>(
         0.01 * d0 / d1
     };
     // Don't step past t_bound.
-    h0 = h0.min(interval_length);
+    // h0 and the interval are positive numbers: the NaN-free minimum is `min`.
+    h0 = min_not_nan(h0, interval_length);
     let mut y1 = [0.0; D];
     for i in 0..D {
         y1[i] = y0[i] + h0 * f0[i];
@@ -675,12 +692,14 @@ fn select_initial_step<const D: usize>(
         let h1 = 1e-6_f64.max(h0 * 1e-3);
         return Ok((100.0 * h0).min(h1).min(interval_length).min(max_step));
     }
-    let q = 0.01 / d1.max(d2);
+    // d1, d2 ≥ 0 are not NaN (finite f0, f1; an overflowing difference gives ∞, not NaN).
+    let q = 0.01 / max_not_nan(d1, d2);
     // The step is min(100·h0, h1, interval, max_step) with h1 = q^(1/5). When q is clearly
     // above the fifth power of the other three's minimum m0, h1 > m0 whatever the rounding of
     // `powf` (< 1 ulp) and of m0⁵ (a few ulps, against a 0.1 % margin), so the result is m0 and
     // the `powf` can be skipped: the usual case for a 1 ms step (q ≈ 1e-8, m0⁵ ≤ 1e-15).
-    let m0 = (100.0 * h0).min(interval_length).min(max_step);
+    // All positive, none NaN (max_step may be +∞).
+    let m0 = min_not_nan(min_not_nan(100.0 * h0, interval_length), max_step);
     let m0_5 = m0 * m0 * m0 * m0 * m0;
     if m0 >= 1e-60 && m0.is_finite() && q.is_finite() && q >= 1.001 * m0_5 {
         return Ok(m0);
