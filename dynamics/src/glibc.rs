@@ -635,6 +635,17 @@ static SINCOS_TAB: [u64; 440] = [
     0x3fe812ede9ae4ba4, 0xbc87830adf402dda, 0x3fe514f57d7bf3da, 0x3c747a108073c259,
 ];
 
+/// [`sin_cos`] outside its ported range (`k`: the high word of `|x|`).
+#[cold]
+#[inline(never)]
+fn sin_cos_outside(x: f64, k: u32) -> (f64, f64) {
+    if k < 0x3e40_0000 {
+        (x, 1.0) // |x| < 2^-27
+    } else {
+        (x.sin(), x.cos()) // |x| ≥ 0.85546875, ±∞, NaN
+    }
+}
+
 /// `(sin x, cos x)`, bit-identical to glibc's x86-64 `__sincos_fma` — and so to its `sin` and
 /// `cos` (glibc's `sincos` runs the same code as the two; LLVM turns a `sin` and a `cos` of the
 /// same argument into one `sincos` call anyway) — on any CPU.
@@ -649,11 +660,9 @@ static SINCOS_TAB: [u64; 440] = [
 #[inline(always)]
 pub fn sin_cos(x: f64) -> (f64, f64) {
     let k = ((x.to_bits() >> 32) as u32) & 0x7fff_ffff;
-    if k < 0x3e40_0000 {
-        return (x, 1.0); // |x| < 2^-27
-    }
-    if k >= 0x3feb_6000 {
-        return (x.sin(), x.cos()); // |x| ≥ 0.85546875, ±∞, NaN
+    // One unsigned range check for 2^-27 ≤ |x| < 0.85546875; the two other cases out of line.
+    if k.wrapping_sub(0x3e40_0000) >= 0x3feb_6000 - 0x3e40_0000 {
+        return sin_cos_outside(x, k);
     }
     let ax = x.abs();
     let u = SC_BIG + ax;
