@@ -339,6 +339,14 @@ fn next_up(t: f64) -> f64 {
     }
 }
 
+/// `x.is_finite()` as `x − x == 0` (the difference is NaN exactly for ±∞ and NaN): one
+/// subtraction and one compare, where `is_finite` next to other tests on the same number tends
+/// to compile into a long chain of integer bit tests.
+#[inline(always)]
+fn finite(x: f64) -> bool {
+    x - x == 0.0
+}
+
 /// Whether every component is finite; without early exit, so the test is branch-free (and
 /// can be packed) instead of one branch per component.
 #[inline(always)]
@@ -441,11 +449,11 @@ impl<const D: usize> DormandPrince<D> {
         h: f64,
     ) -> Result<StepStats, IntegratorError> {
         let settings = self.settings;
-        if !t0.is_finite() {
+        if !finite(t0) {
             return Err(IntegratorError::InvalidTime { t0 });
         }
         let t_bound = t0 + h;
-        if !(h.is_finite() && h > 0.0 && t_bound.is_finite()) {
+        if !((h > 0.0) & finite(h) & finite(t_bound)) {
             return Err(IntegratorError::InvalidStepSize { t0, h });
         }
         if !all_finite(y) {
@@ -701,7 +709,7 @@ fn select_initial_step<const D: usize>(
     // All positive, none NaN (max_step may be +∞).
     let m0 = min_not_nan(min_not_nan(100.0 * h0, interval_length), max_step);
     let m0_5 = m0 * m0 * m0 * m0 * m0;
-    if m0 >= 1e-60 && m0.is_finite() && q.is_finite() && q >= 1.001 * m0_5 {
+    if (m0 >= 1e-60) & finite(m0) & finite(q) & (q >= 1.001 * m0_5) {
         return Ok(m0);
     }
     let h1 = q.powf(1.0 / (ERROR_ESTIMATOR_ORDER + 1.0));
@@ -1039,6 +1047,25 @@ mod tests {
             shortcut_taken += usize::from(h1 > (100.0 * h0).min(interval).min(max_step));
         }
         assert!(shortcut_taken > 1000, "{shortcut_taken}");
+    }
+
+    #[test]
+    fn finite_is_is_finite() {
+        for x in [
+            0.0,
+            -0.0,
+            1.0,
+            -1e308,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            5e-324,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            -f64::NAN,
+        ] {
+            assert_eq!(finite(x), x.is_finite(), "{x}");
+        }
     }
 
     #[test]
