@@ -685,17 +685,22 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
         let t1 = x.mul_add(p, -0.0);
         x + t1.mul_add(xx, 0.0)
     } else {
-        // do_sin(x, 0) on |x|, then the sign of x.
-        let dx = if x > 0.0 { 0.0 } else { -0.0 };
+        // do_sin(x, 0) on |x|, then the sign of x. glibc adds a signed zero `dx` (+0 for
+        // x > 0, −0 otherwise) in two places, `s = fma(xx·xs, p, dx) + xs` and
+        // `c = fma(dx, xs, xx·q)`; both are left out here, which changes no bits: `dx` can only
+        // decide the sign of an exact zero, and that zero is then added to `xs` (`s`: `xs` is
+        // never −0, see below, so ±0 + xs is the same either way) or `dx·xs = ±0` is added to
+        // `xx·q ≥ +0` (`c`: the sum is `xx·q`, +0 included).
         let xx = xs * xs;
-        let s = (xx * xs).mul_add(xx.mul_add(SN5, SN3), dx) + xs;
-        let c = dx.mul_add(xs, xx * xx.mul_add(xx.mul_add(CS6, CS4), CS2));
+        let s = (xx * xs) * xx.mul_add(SN5, SN3) + xs;
+        let c = xx * xx.mul_add(xx.mul_add(CS6, CS4), CS2);
         let cor = s.mul_add(cs, (-c).mul_add(sn, s.mul_add(ccs, ssn)));
         (sn + cor).copysign(x)
     };
-    // do_cos(x, 0).
-    let dx = if x >= 0.0 { 0.0 } else { -0.0 };
-    let xc = xs + dx;
+    // do_cos(x, 0). glibc's argument is `xs + dx` with a signed zero `dx`; `xs = |x| − n/128`
+    // is a nonzero number or +0 (an exact difference of equal numbers rounds to +0), never −0,
+    // so `xs + dx == xs` bit for bit.
+    let xc = xs;
     let xx = xc * xc;
     let s = (xc * xx).mul_add(xx.mul_add(SN5, SN3), xc);
     let c = xx * xx.mul_add(xx.mul_add(CS6, CS4), CS2);
@@ -870,6 +875,18 @@ mod tests {
         }
         check(f64::NAN);
         check(f64::INFINITY);
+        // The table nodes n/128 themselves (residual xs = +0) and their neighbours.
+        for n in 1..=109 {
+            let node = f64::from(n) / 128.0;
+            for x in [
+                node,
+                f64::from_bits(node.to_bits() - 1),
+                f64::from_bits(node.to_bits() + 1),
+            ] {
+                check(x);
+                check(-x);
+            }
+        }
         for _ in 0..1_000_000 {
             let u = (xorshift(&mut s) >> 11) as f64 / (1u64 << 53) as f64;
             check(1.8 * u - 0.9);

@@ -432,8 +432,9 @@ impl Helicopter {
 /// disturbance are held, each computed as `derivative` computes it.
 #[derive(Debug, Clone, Copy)]
 struct HeldInputs {
-    /// `(M·g)·Lcm`.
-    m_g_lcm: f64,
+    /// `−((M·g)·Lcm)`: `-(m_g_lcm * cos)` is `(−m_g_lcm) * cos` bit for bit (rounding to
+    /// nearest is symmetric), one negation per call instead of one per evaluation.
+    neg_m_g_lcm: f64,
     /// `M·Lcm²`.
     m_lcm2: f64,
     /// `(2·M)·Lcm²`.
@@ -460,7 +461,7 @@ impl HeldInputs {
         let m_lcm2 = p.m * lcm2;
         let beta1 = p.jp + m_lcm2;
         Self {
-            m_g_lcm: p.m * p.g * p.lcm,
+            neg_m_g_lcm: -(p.m * p.g * p.lcm),
             m_lcm2,
             two_m_lcm2: 2.0 * p.m * lcm2,
             beta1,
@@ -481,7 +482,7 @@ impl HeldInputs {
     fn derivative(&self, x: &[f64; 4]) -> [f64; 4] {
         let [theta, _psi, dtheta, dpsi] = *x;
         let (sin, cos) = crate::glibc::sin_cos(theta);
-        let beta2 = -(self.m_g_lcm * cos)
+        let beta2 = self.neg_m_g_lcm * cos
             - self.dp * dtheta
             - self.m_lcm2 * square_as_pow(dpsi) * sin * cos;
         let gamma1 = self.jy + self.m_lcm2 * square_as_pow(cos);
