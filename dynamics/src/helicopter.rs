@@ -386,19 +386,12 @@ impl Helicopter {
             // SAFETY: the CPU has FMA.
             return unsafe { self.integrate_fma(integrator, t0, x, u, tau, h) };
         }
-        let held = HeldInputs::new(&self.params, u, tau);
-        integrator.integrate(
-            #[inline(always)]
-            |_, x| held.derivative(x),
-            t0,
-            x,
-            h,
-        )
+        self.integrate_held(integrator, t0, x, u, tau, h)
     }
 
-    /// [`integrate`](Self::integrate) on a CPU with FMA: the held inputs are computed with
-    /// FMA instructions too (not through libm's `fma`), and the integrator's FMA body is
-    /// entered directly, without a second feature check. Same operations, same bits.
+    /// [`integrate`](Self::integrate) on a CPU with FMA: all of it, the held inputs and the
+    /// integrator's body included, compiled for FMA (each `mul_add` one instruction, not a call
+    /// of libm's `fma`), with one feature check. Same operations, same bits.
     ///
     /// # Safety
     /// The CPU must support FMA.
@@ -413,18 +406,105 @@ impl Helicopter {
         tau: &[f64; 2],
         h: f64,
     ) -> Result<StepStats, IntegratorError> {
+        self.integrate_held(integrator, t0, x, u, tau, h)
+    }
+
+    /// The body of [`integrate`](Self::integrate).
+    ///
+    /// If the integrator's memo holds the state-only terms at exactly this `x` and these
+    /// parameters (the end state of its previous call, the usual case in a loop), the first
+    /// evaluation `f(t0, x)` is assembled from them and the held inputs by the same operations
+    /// as [`HeldInputs::derivative`], so it is the same bits without the trigonometry and the
+    /// squares. The terms of the last stage of each step attempt are noted; those of the last
+    /// attempt, which is at the returned state, become the memo. The memo is keyed on exact
+    /// bits, so a state set from outside or new parameters simply miss it.
+    ///
+    /// Always inlined, so it compiles with the caller's FMA (or without it).
+    #[inline(always)]
+    fn integrate_held(
+        &self,
+        integrator: &mut DormandPrince<4>,
+        t0: f64,
+        x: &mut [f64; 4],
+        u: &[f64; 2],
+        tau: &[f64; 2],
+        h: f64,
+    ) -> Result<StepStats, IntegratorError> {
         let held = HeldInputs::new(&self.params, u, tau);
-        // SAFETY: the CPU has FMA (this function's precondition). The closure is inlined into
-        // the integrator, so it is compiled with FMA as well.
-        unsafe {
-            integrator.integrate_fma(
-                #[inline(always)]
-                |_, x| held.derivative(x),
-                t0,
-                x,
-                h,
-            )
+        let key = held.key();
+        let f0 = integrator
+            .memo
+            .terms_at(x, &key)
+            .map(|t| held.derivative_from(x, t));
+        let mut rhs = HeldRhs {
+            held: &held,
+            last: None,
+        };
+        // Always inlined, so compiled with the caller's FMA.
+        let result = integrator.integrate_body(&mut rhs, f0, t0, x, h);
+        // On success the last end-of-step evaluation was at the returned state (the FSAL stage
+        // of the last step). `None` if there was none (a zero-length interval, the state is
+        // unchanged): the memo then stays as it is.
+        if let (Ok(_), Some(t)) = (&result, rhs.last) {
+            integrator.memo = EndTerms::new(x, key, t);
         }
+        result
+    }
+}
+
+/// [`HeldInputs::derivative`] as the integrator's right-hand side, noting the terms at the end
+/// of each step attempt.
+struct HeldRhs<'a> {
+    held: &'a HeldInputs,
+    /// `(β2, γ1, γ2)` of the latest end-of-step evaluation.
+    last: Option<(f64, f64, f64)>,
+}
+
+impl crate::integrator::Rhs<4> for &mut HeldRhs<'_> {
+    #[inline(always)]
+    fn eval(&mut self, _t: f64, y: &[f64; 4]) -> [f64; 4] {
+        self.held.derivative(y)
+    }
+
+    #[inline(always)]
+    fn eval_end(&mut self, _t: f64, y: &[f64; 4]) -> [f64; 4] {
+        let t = self.held.terms(y);
+        self.last = Some(t);
+        self.held.derivative_from(y, t)
+    }
+}
+
+/// The state-only terms `(β2, γ1, γ2)` of [`HeldInputs::derivative`] at one state, with what
+/// they were computed from: the bits of the state and of the parameter combinations they use
+/// ([`HeldInputs::key`]). Kept in the integrator by [`Helicopter::integrate`] between calls.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct EndTerms {
+    /// Whether the fields below are set.
+    valid: bool,
+    /// Bits of the state.
+    state: [u64; 4],
+    /// [`HeldInputs::key`] of the parameters.
+    key: [u64; 6],
+    /// `(β2, γ1, γ2)` there.
+    terms: (f64, f64, f64),
+}
+
+impl EndTerms {
+    #[inline(always)]
+    fn new(x: &[f64; 4], key: [u64; 6], terms: (f64, f64, f64)) -> Self {
+        Self {
+            valid: true,
+            state: x.map(f64::to_bits),
+            key,
+            terms,
+        }
+    }
+
+    /// The terms, if they are those at exactly `x` with parameters of key `key`.
+    #[inline(always)]
+    fn terms_at(&self, x: &[f64; 4], key: &[u64; 6]) -> Option<(f64, f64, f64)> {
+        let same = self.valid & (self.state == x.map(f64::to_bits)) & (self.key == *key);
+        same.then_some(self.terms)
     }
 }
 
@@ -480,6 +560,12 @@ impl HeldInputs {
     /// [`Helicopter::derivative`] with these inputs: the same operations on the same values.
     #[inline(always)]
     fn derivative(&self, x: &[f64; 4]) -> [f64; 4] {
+        self.derivative_from(x, self.terms(x))
+    }
+
+    /// The state-only part of [`derivative`](Self::derivative): `(β2, γ1, γ2)` at `x`.
+    #[inline(always)]
+    fn terms(&self, x: &[f64; 4]) -> (f64, f64, f64) {
         let [theta, _psi, dtheta, dpsi] = *x;
         let (sin, cos) = crate::glibc::sin_cos(theta);
         let beta2 = self.neg_m_g_lcm * cos
@@ -487,6 +573,12 @@ impl HeldInputs {
             - self.m_lcm2 * square_as_pow(dpsi) * sin * cos;
         let gamma1 = self.jy + self.m_lcm2 * square_as_pow(cos);
         let gamma2 = -(self.dy * dpsi) + self.two_m_lcm2 * dpsi * dtheta * sin * cos;
+        (beta2, gamma1, gamma2)
+    }
+
+    /// The rest of [`derivative`](Self::derivative), from the terms at `x`.
+    #[inline(always)]
+    fn derivative_from(&self, x: &[f64; 4], (beta2, gamma1, gamma2): (f64, f64, f64)) -> [f64; 4] {
         let g10 = self.kyp / gamma1;
         let g11 = self.kyy / gamma1;
         let gu1 = g10.mul_add(self.u[0], g11 * self.u[1]);
@@ -496,6 +588,21 @@ impl HeldInputs {
             (beta2 / self.beta1 + self.gu0) + self.tau0_beta1,
             (gamma2 / gamma1 + gu1) + self.tau1 / gamma1,
         ]
+    }
+
+    /// Bits of every held value [`terms`](Self::terms) uses: equal keys, equal terms at equal
+    /// states.
+    #[inline(always)]
+    fn key(&self) -> [u64; 6] {
+        [
+            self.neg_m_g_lcm,
+            self.dp,
+            self.m_lcm2,
+            self.jy,
+            self.dy,
+            self.two_m_lcm2,
+        ]
+        .map(f64::to_bits)
     }
 }
 
@@ -686,6 +793,77 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// `integrate` with the memo (one integrator for the whole run, as in a control loop) gives
+    /// the same bits and counts as a fresh integrator for every call, and as the path compiled
+    /// without FMA; also when the state is set from outside, the parameters change, or a call
+    /// fails.
+    #[test]
+    fn integrate_with_memo_is_integrate_without() {
+        let mut s: u64 = 0x7f4a_7c15_9e37_79b9;
+        let mut u01 = move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut reused = DormandPrince::<4>::default();
+        let mut baseline = DormandPrince::<4>::default();
+        let mut heli = Helicopter::default();
+        let (mut x, mut xb) = ([0.1, -0.2, 0.3, 0.05], [0.1, -0.2, 0.3, 0.05]);
+        let mut hits = 0;
+        for k in 0..6000 {
+            match k % 1000 {
+                // The state set from outside (as by an FMU's set_real): no memo match.
+                250 => {
+                    x[2] += 1e-3;
+                    xb = x;
+                }
+                // New parameters: no memo match either.
+                500 => heli.params = HelicopterParams::quanser(),
+                750 => heli.params = HelicopterParams::default(),
+                _ => {}
+            }
+            let u = [10.0 * u01(), 10.0 * u01()];
+            let tau = if k % 3 == 0 {
+                [0.0, 0.0]
+            } else {
+                [0.01 * u01(), 0.01 * u01()]
+            };
+            let t0 = f64::from(k) * 1e-3;
+            let memo_before = reused.memo;
+            hits += usize::from(
+                memo_before
+                    .terms_at(&x, &HeldInputs::new(&heli.params, &u, &tau).key())
+                    .is_some(),
+            );
+            let a = heli
+                .integrate(&mut reused, t0, &mut x, &u, &tau, 1e-3)
+                .unwrap();
+            let mut y = xb;
+            let b = heli
+                .integrate(&mut DormandPrince::default(), t0, &mut y, &u, &tau, 1e-3)
+                .unwrap();
+            // The same code compiled without FMA (a software fma for each mul_add).
+            let c = heli
+                .integrate_held(&mut baseline, t0, &mut xb, &u, &tau, 1e-3)
+                .unwrap();
+            assert_eq!((a, a), (b, c), "k = {k}");
+            assert_eq!(x.map(f64::to_bits), y.map(f64::to_bits), "k = {k}");
+            assert_eq!(x.map(f64::to_bits), xb.map(f64::to_bits), "k = {k}");
+            // A failing call leaves state and memo usable.
+            if k % 1000 == 900 {
+                let mut z = x;
+                let bad = [f64::NAN, 0.0];
+                assert!(
+                    heli.integrate(&mut reused, t0, &mut z, &bad, &tau, 1e-3)
+                        .is_err()
+                );
+                assert_eq!(z.map(f64::to_bits), x.map(f64::to_bits));
+            }
+        }
+        assert!(hits > 5900, "{hits}");
     }
 
     #[test]

@@ -354,13 +354,40 @@ fn all_finite<const D: usize>(x: &[f64; D]) -> bool {
     x.iter().fold(true, |ok, v| ok & v.is_finite())
 }
 
+/// The right-hand side as the integrator calls it.
+pub(crate) trait Rhs<const D: usize> {
+    /// `f(t, y)`.
+    fn eval(&mut self, t: f64, y: &[f64; D]) -> [f64; D];
+
+    /// `f(t, y)` for the last stage of a step attempt (the FSAL stage, at the attempt's
+    /// solution); a model may note something about that state here.
+    #[inline(always)]
+    fn eval_end(&mut self, t: f64, y: &[f64; D]) -> [f64; D] {
+        self.eval(t, y)
+    }
+}
+
+/// A closure as a [`Rhs`].
+pub(crate) struct Plain<F>(pub(crate) F);
+
+impl<const D: usize, F: FnMut(f64, &[f64; D]) -> [f64; D]> Rhs<D> for Plain<F> {
+    #[inline(always)]
+    fn eval(&mut self, t: f64, y: &[f64; D]) -> [f64; D] {
+        (self.0)(t, y)
+    }
+}
+
 /// Embedded Dormand–Prince 5(4) integrator for a `D`-dimensional state, one scipy `solve_ivp`
-/// call per [`integrate`](Self::integrate). Holds only its settings and the stage scratch
-/// (`7 × D` numbers); it allocates nothing.
+/// call per [`integrate`](Self::integrate). Holds only its settings, the stage scratch
+/// (`7 × D` numbers) and a few numbers [`crate::Helicopter::integrate`] carries from one call to
+/// the next; it allocates nothing.
 #[derive(Debug, Clone)]
 pub struct DormandPrince<const D: usize> {
     settings: IntegratorSettings,
     k: [[f64; D]; N_STAGES + 1],
+    /// The helicopter's state-only terms at the end state of its last call (see
+    /// [`crate::helicopter::EndTerms`]); unused by the integrator itself.
+    pub(crate) memo: crate::helicopter::EndTerms,
 }
 
 impl<const D: usize> Default for DormandPrince<D> {
@@ -369,6 +396,7 @@ impl<const D: usize> Default for DormandPrince<D> {
         Self {
             settings: IntegratorSettings::default(),
             k: [[0.0; D]; N_STAGES + 1],
+            memo: crate::helicopter::EndTerms::default(),
         }
     }
 }
@@ -419,12 +447,12 @@ impl<const D: usize> DormandPrince<D> {
         #[cfg(target_arch = "x86_64")]
         if has_fma() {
             // SAFETY: the CPU has FMA (and so AVX).
-            return unsafe { self.integrate_fma(f, t0, y, h) };
+            return unsafe { self.integrate_fma(Plain(f), None, t0, y, h) };
         }
-        self.integrate_body(f, t0, y, h)
+        self.integrate_body(Plain(f), None, t0, y, h)
     }
 
-    /// [`integrate`](Self::integrate) compiled for FMA.
+    /// [`integrate_body`](Self::integrate_body) compiled for FMA.
     ///
     /// # Safety
     /// The CPU must support FMA.
@@ -432,18 +460,22 @@ impl<const D: usize> DormandPrince<D> {
     #[target_feature(enable = "fma")]
     pub(crate) unsafe fn integrate_fma(
         &mut self,
-        f: impl FnMut(f64, &[f64; D]) -> [f64; D],
+        f: impl Rhs<D>,
+        f0: Option<[f64; D]>,
         t0: f64,
         y: &mut [f64; D],
         h: f64,
     ) -> Result<StepStats, IntegratorError> {
-        self.integrate_body(f, t0, y, h)
+        self.integrate_body(f, f0, t0, y, h)
     }
 
+    /// [`integrate`](Self::integrate), optionally with `f0 = f(t0, y)` already known (it must
+    /// be exactly what `f` returns there; it still counts in `nfev`, as in scipy).
     #[inline(always)]
-    fn integrate_body(
+    pub(crate) fn integrate_body(
         &mut self,
-        mut f: impl FnMut(f64, &[f64; D]) -> [f64; D],
+        mut f: impl Rhs<D>,
+        f0: Option<[f64; D]>,
         t0: f64,
         y: &mut [f64; D],
         h: f64,
@@ -485,7 +517,10 @@ impl<const D: usize> DormandPrince<D> {
 
         let mut t = t0;
         let mut yc = *y;
-        let mut fc = f(t0, &yc);
+        let mut fc = match f0 {
+            Some(f0) => f0,
+            None => f.eval(t0, &yc),
+        };
         stats.nfev += 1;
         if !all_finite(&fc) {
             return Err(IntegratorError::NonFiniteState {
@@ -601,7 +636,7 @@ impl<const D: usize> DormandPrince<D> {
     #[inline(always)]
     fn rk_step(
         &mut self,
-        f: &mut impl FnMut(f64, &[f64; D]) -> [f64; D],
+        f: &mut impl Rhs<D>,
         t: f64,
         y: &[f64; D],
         f0: &[f64; D],
@@ -611,17 +646,17 @@ impl<const D: usize> DormandPrince<D> {
         k[0] = *f0;
         // The five intermediate stages written out, so each combination has a constant number
         // of terms (no loop over `s`, no blocking decided at run time).
-        k[1] = f(t + C[1] * h, &stage_state(k, &a_row::<1>(), y, h));
-        k[2] = f(t + C[2] * h, &stage_state(k, &a_row::<2>(), y, h));
-        k[3] = f(t + C[3] * h, &stage_state(k, &a_row::<3>(), y, h));
-        k[4] = f(t + C[4] * h, &stage_state(k, &a_row::<4>(), y, h));
-        k[5] = f(t + C[5] * h, &stage_state(k, &a_row::<5>(), y, h));
+        k[1] = f.eval(t + C[1] * h, &stage_state(k, &a_row::<1>(), y, h));
+        k[2] = f.eval(t + C[2] * h, &stage_state(k, &a_row::<2>(), y, h));
+        k[3] = f.eval(t + C[3] * h, &stage_state(k, &a_row::<3>(), y, h));
+        k[4] = f.eval(t + C[4] * h, &stage_state(k, &a_row::<4>(), y, h));
+        k[5] = f.eval(t + C[5] * h, &stage_state(k, &a_row::<5>(), y, h));
         let b = combine(k, &B);
         let mut y_new = [0.0; D];
         for i in 0..D {
             y_new[i] = y[i] + h * b[i];
         }
-        k[N_STAGES] = f(t + h, &y_new);
+        k[N_STAGES] = f.eval_end(t + h, &y_new);
         y_new
     }
 }
@@ -647,7 +682,7 @@ fn stage_state<const D: usize, const S: usize>(
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn select_initial_step<const D: usize>(
-    f: &mut impl FnMut(f64, &[f64; D]) -> [f64; D],
+    f: &mut impl Rhs<D>,
     t0: f64,
     y0: &[f64; D],
     f0: &[f64; D],
@@ -683,7 +718,7 @@ fn select_initial_step<const D: usize>(
     for i in 0..D {
         y1[i] = y0[i] + h0 * f0[i];
     }
-    let f1 = f(t0 + h0, &y1);
+    let f1 = f.eval(t0 + h0, &y1);
     stats.nfev += 1;
     if !all_finite(&f1) {
         return Err(IntegratorError::NonFiniteState {
@@ -976,7 +1011,9 @@ mod tests {
         for k in 0..2000 {
             let t = k as f64 * 1e-3;
             let sa = a.integrate(rhs, t, &mut ya, 1e-3).unwrap();
-            let sb = b.integrate_body(rhs, t, &mut yb, 1e-3).unwrap();
+            let sb = b
+                .integrate_body(Plain(rhs), None, t, &mut yb, 1e-3)
+                .unwrap();
             assert_eq!(sa, sb);
             assert_eq!(ya.map(f64::to_bits), yb.map(f64::to_bits), "k = {k}");
         }
@@ -984,7 +1021,9 @@ mod tests {
         let mut c = DormandPrince::<4>::new(settings(1e-8, 1e-10, f64::INFINITY)).unwrap();
         let (mut ya, mut yb) = ([0.3, -0.2, 1.0, 0.5], [0.3, -0.2, 1.0, 0.5]);
         let sa = c.integrate(rhs, 0.0, &mut ya, 5.0).unwrap();
-        let sb = c.integrate_body(rhs, 0.0, &mut yb, 5.0).unwrap();
+        let sb = c
+            .integrate_body(Plain(rhs), None, 0.0, &mut yb, 5.0)
+            .unwrap();
         assert!(sa.internal_steps > 10, "{sa:?}");
         assert_eq!(sa, sb);
         assert_eq!(ya.map(f64::to_bits), yb.map(f64::to_bits));
@@ -1013,7 +1052,7 @@ mod tests {
             let f0 = f(0.0, &y0);
             let mut stats = StepStats::default();
             let got = select_initial_step(
-                &mut { f },
+                &mut Plain(f),
                 0.0,
                 &y0,
                 &f0,
