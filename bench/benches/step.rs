@@ -68,6 +68,29 @@ fn plant(c: &mut Criterion) {
             black_box(x)
         })
     });
+    // As in a simulation loop: each step starts where the previous one ended, with the same
+    // integrator (restarted every 1000 steps to stay near the reference trajectory's range).
+    let (mut x, mut k) = ([0.05, 0.2, 0.1, -0.3], 0u64);
+    let u = [2.0, 3.0];
+    c.bench_function("plant integration, one 1 ms step, continuing", |b| {
+        b.iter(|| {
+            if k % 1000 == 0 {
+                x = [0.05, 0.2, 0.1, -0.3];
+            }
+            plant
+                .integrate(
+                    &mut integrator,
+                    k as f64 * 1e-3,
+                    &mut x,
+                    &u,
+                    &[0.0; 2],
+                    1e-3,
+                )
+                .unwrap();
+            k += 1;
+            black_box(x)
+        })
+    });
 }
 
 fn fmi_exchange(c: &mut Criterion) {
