@@ -393,6 +393,8 @@ pub struct DormandPrince<const D: usize> {
     ratio: [f64; D],
     /// The state of the latest stage, stored for the same reason.
     ys: [f64; D],
+    /// Scratch of `select_initial_step`, stored for the same reason.
+    init: [[f64; D]; 5],
 }
 
 impl<const D: usize> Default for DormandPrince<D> {
@@ -404,6 +406,7 @@ impl<const D: usize> Default for DormandPrince<D> {
             memo: crate::helicopter::EndTerms::default(),
             ratio: [0.0; D],
             ys: [0.0; D],
+            init: [[0.0; D]; 5],
         }
     }
 }
@@ -536,7 +539,16 @@ impl<const D: usize> DormandPrince<D> {
             });
         }
         let mut h_abs = select_initial_step(
-            &mut f, t0, &yc, &fc, t_bound, max_step, rtol, atol, &mut stats,
+            &mut f,
+            t0,
+            &yc,
+            &fc,
+            t_bound,
+            max_step,
+            rtol,
+            atol,
+            &mut stats,
+            &mut self.init,
         )?;
 
         // OdeSolver.step loop: until t reaches t_bound.
@@ -701,21 +713,21 @@ fn select_initial_step<const D: usize>(
     rtol: f64,
     atol: f64,
     stats: &mut StepStats,
+    scratch: &mut [[f64; D]; 5],
 ) -> Result<f64, IntegratorError> {
     let interval_length = (t_bound - t0).abs();
     if interval_length == 0.0 {
         return Ok(0.0);
     }
-    let mut scale = [0.0; D];
-    let mut a = [0.0; D];
-    let mut b = [0.0; D];
+    // The arrays live in the integrator's scratch: stored, their computation is packed.
+    let [scale, a, b, y1, c] = scratch;
     for i in 0..D {
         scale[i] = atol + y0[i].abs() * rtol;
         a[i] = y0[i] / scale[i];
         b[i] = f0[i] / scale[i];
     }
-    let d0 = rms_norm(&a);
-    let d1 = rms_norm(&b);
+    let d0 = rms_norm(a);
+    let d1 = rms_norm(b);
     let mut h0 = if d0 < 1e-5 || d1 < 1e-5 {
         1e-6
     } else {
@@ -724,11 +736,10 @@ fn select_initial_step<const D: usize>(
     // Don't step past t_bound.
     // h0 and the interval are positive numbers: the NaN-free minimum is `min`.
     h0 = min_not_nan(h0, interval_length);
-    let mut y1 = [0.0; D];
     for i in 0..D {
         y1[i] = y0[i] + h0 * f0[i];
     }
-    let f1 = f.eval(t0 + h0, &y1);
+    let f1 = f.eval(t0 + h0, y1);
     stats.nfev += 1;
     if !all_finite(&f1) {
         return Err(IntegratorError::NonFiniteState {
@@ -736,11 +747,10 @@ fn select_initial_step<const D: usize>(
             what: "derivative",
         });
     }
-    let mut c = [0.0; D];
     for i in 0..D {
         c[i] = (f1[i] - f0[i]) / scale[i];
     }
-    let d2 = rms_norm(&c) / h0;
+    let d2 = rms_norm(c) / h0;
     if d1 <= 1e-15 && d2 <= 1e-15 {
         let h1 = 1e-6_f64.max(h0 * 1e-3);
         return Ok((100.0 * h0).min(h1).min(interval_length).min(max_step));
@@ -1071,6 +1081,7 @@ mod tests {
                 rtol,
                 atol,
                 &mut stats,
+                &mut [[0.0; 2]; 5],
             )
             .unwrap();
             // scipy's formula, always through powf.
