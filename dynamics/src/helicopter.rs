@@ -977,7 +977,7 @@ mod tests {
                 2 => (1.0 + u) * 2f64.powi((k % 50) as i32 - 25),
                 // Around the range ends 1e-13 and 1e13 (x near 3.16e-7 and 3.16e6).
                 _ => {
-                    [3.1622776601683794e-7, 3162277.6601683795][(k / 4 % 2) as usize]
+                    [1e-13f64.sqrt(), 1e13f64.sqrt()][(k / 4 % 2) as usize]
                         * (1.0 + (u - 0.5) * 1e-6)
                 }
             };

@@ -343,6 +343,7 @@ fn next_up(t: f64) -> f64 {
 /// subtraction and one compare, where `is_finite` next to other tests on the same number tends
 /// to compile into a long chain of integer bit tests.
 #[inline(always)]
+#[allow(clippy::eq_op)] // x − x is the point: 0 for finite x, NaN otherwise
 fn finite(x: f64) -> bool {
     x - x == 0.0
 }
