@@ -392,8 +392,6 @@ pub struct DormandPrince<const D: usize> {
     /// The scaled error estimate of the latest step attempt. Stored, not kept in registers:
     /// writing it out as one array lets the compiler pack its computation across components.
     ratio: [f64; D],
-    /// The state of the latest stage, stored for the same reason.
-    ys: [f64; D],
     /// Scratch of `select_initial_step`, stored for the same reason.
     init: [[f64; D]; 5],
 }
@@ -406,7 +404,6 @@ impl<const D: usize> Default for DormandPrince<D> {
             k: [[0.0; D]; N_STAGES + 1],
             memo: crate::helicopter::EndTerms::default(),
             ratio: [0.0; D],
-            ys: [0.0; D],
             init: [[0.0; D]; 5],
         }
     }
@@ -661,44 +658,40 @@ impl<const D: usize> DormandPrince<D> {
         f0: &[f64; D],
         h: f64,
     ) -> [f64; D] {
-        let (k, ys) = (&mut self.k, &mut self.ys);
+        let k = &mut self.k;
         k[0] = *f0;
         // The five intermediate stages written out, so each combination has a constant number
         // of terms (no loop over `s`, no blocking decided at run time).
-        stage_state(k, &a_row::<1>(), y, h, ys);
-        k[1] = f.eval(t + C[1] * h, ys);
-        stage_state(k, &a_row::<2>(), y, h, ys);
-        k[2] = f.eval(t + C[2] * h, ys);
-        stage_state(k, &a_row::<3>(), y, h, ys);
-        k[3] = f.eval(t + C[3] * h, ys);
-        stage_state(k, &a_row::<4>(), y, h, ys);
-        k[4] = f.eval(t + C[4] * h, ys);
-        stage_state(k, &a_row::<5>(), y, h, ys);
-        k[5] = f.eval(t + C[5] * h, ys);
+        k[1] = f.eval(t + C[1] * h, &stage_state(k, &a_row::<1>(), y, h));
+        k[2] = f.eval(t + C[2] * h, &stage_state(k, &a_row::<2>(), y, h));
+        k[3] = f.eval(t + C[3] * h, &stage_state(k, &a_row::<3>(), y, h));
+        k[4] = f.eval(t + C[4] * h, &stage_state(k, &a_row::<4>(), y, h));
+        k[5] = f.eval(t + C[5] * h, &stage_state(k, &a_row::<5>(), y, h));
         let b = combine(k, &B);
+        let mut y_new = [0.0; D];
         for i in 0..D {
-            ys[i] = y[i] + h * b[i];
+            y_new[i] = y[i] + h * b[i];
         }
-        let y_new = *ys;
         k[N_STAGES] = f.eval_end(t + h, &y_new);
         y_new
     }
 }
 
 /// The state of an intermediate stage, `y + (Σ_j a[j]·K[j])·h` as scipy's `y + dy` with
-/// `dy = np.dot(K[:s].T, a[:s]) * h`, written to `ys`.
+/// `dy = np.dot(K[:s].T, a[:s]) * h`.
 #[inline(always)]
 fn stage_state<const D: usize, const S: usize>(
     k: &[[f64; D]; N_STAGES + 1],
     a: &[f64; S],
     y: &[f64; D],
     h: f64,
-    ys: &mut [f64; D],
-) {
+) -> [f64; D] {
     let c = combine(k, a);
+    let mut ys = [0.0; D];
     for i in 0..D {
         ys[i] = y[i] + c[i] * h;
     }
+    ys
 }
 
 /// scipy `select_initial_step` (Hairer, Nørsett & Wanner, Sec. II.4) for the forward direction.
