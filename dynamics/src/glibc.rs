@@ -635,6 +635,17 @@ static SINCOS_TAB: [u64; 440] = [
     0x3fe812ede9ae4ba4, 0xbc87830adf402dda, 0x3fe514f57d7bf3da, 0x3c747a108073c259,
 ];
 
+/// [`sin_cos`] outside its ported range (`k`: the high word of `|x|`).
+#[cold]
+#[inline(never)]
+fn sin_cos_outside(x: f64, k: u32) -> (f64, f64) {
+    if k < 0x3e40_0000 {
+        (x, 1.0) // |x| < 2^-27
+    } else {
+        (x.sin(), x.cos()) // |x| ≥ 0.85546875, ±∞, NaN
+    }
+}
+
 /// `(sin x, cos x)`, bit-identical to glibc's x86-64 `__sincos_fma` — and so to its `sin` and
 /// `cos` (glibc's `sincos` runs the same code as the two; LLVM turns a `sin` and a `cos` of the
 /// same argument into one `sincos` call anyway) — on any CPU.
@@ -649,16 +660,17 @@ static SINCOS_TAB: [u64; 440] = [
 #[inline(always)]
 pub fn sin_cos(x: f64) -> (f64, f64) {
     let k = ((x.to_bits() >> 32) as u32) & 0x7fff_ffff;
-    if k < 0x3e40_0000 {
-        return (x, 1.0); // |x| < 2^-27
-    }
-    if k >= 0x3feb_6000 {
-        return (x.sin(), x.cos()); // |x| ≥ 0.85546875, ±∞, NaN
+    // One unsigned range check for 2^-27 ≤ |x| < 0.85546875; the two other cases out of line.
+    if k.wrapping_sub(0x3e40_0000) >= 0x3feb_6000 - 0x3e40_0000 {
+        return sin_cos_outside(x, k);
     }
     let ax = x.abs();
     let u = SC_BIG + ax;
     let i = ((u.to_bits() as u32) << 2) as usize;
-    let t = &SINCOS_TAB[i..i + 4];
+    // The low bits of u are round(|x|·128) ≤ 109 (|x| < 109.5/128), so i + 4 ≤ 440.
+    debug_assert!(i + 4 <= SINCOS_TAB.len());
+    // SAFETY: in bounds, as just argued (saves the bounds check on every evaluation).
+    let t = unsafe { SINCOS_TAB.get_unchecked(i..i + 4) };
     let (sn, ssn, cs, ccs) = (
         f64::from_bits(t[0]),
         f64::from_bits(t[1]),
@@ -673,17 +685,22 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
         let t1 = x.mul_add(p, -0.0);
         x + t1.mul_add(xx, 0.0)
     } else {
-        // do_sin(x, 0) on |x|, then the sign of x.
-        let dx = if x > 0.0 { 0.0 } else { -0.0 };
+        // do_sin(x, 0) on |x|, then the sign of x. glibc adds a signed zero `dx` (+0 for
+        // x > 0, −0 otherwise) in two places, `s = fma(xx·xs, p, dx) + xs` and
+        // `c = fma(dx, xs, xx·q)`; both are left out here, which changes no bits: `dx` can only
+        // decide the sign of an exact zero, and that zero is then added to `xs` (`s`: `xs` is
+        // never −0, see below, so ±0 + xs is the same either way) or `dx·xs = ±0` is added to
+        // `xx·q ≥ +0` (`c`: the sum is `xx·q`, +0 included).
         let xx = xs * xs;
-        let s = (xx * xs).mul_add(xx.mul_add(SN5, SN3), dx) + xs;
-        let c = dx.mul_add(xs, xx * xx.mul_add(xx.mul_add(CS6, CS4), CS2));
+        let s = (xx * xs) * xx.mul_add(SN5, SN3) + xs;
+        let c = xx * xx.mul_add(xx.mul_add(CS6, CS4), CS2);
         let cor = s.mul_add(cs, (-c).mul_add(sn, s.mul_add(ccs, ssn)));
         (sn + cor).copysign(x)
     };
-    // do_cos(x, 0).
-    let dx = if x >= 0.0 { 0.0 } else { -0.0 };
-    let xc = xs + dx;
+    // do_cos(x, 0). glibc's argument is `xs + dx` with a signed zero `dx`; `xs = |x| − n/128`
+    // is a nonzero number or +0 (an exact difference of equal numbers rounds to +0), never −0,
+    // so `xs + dx == xs` bit for bit.
+    let xc = xs;
     let xx = xc * xc;
     let s = (xc * xx).mul_add(xx.mul_add(SN5, SN3), xc);
     let c = xx * xx.mul_add(xx.mul_add(CS6, CS4), CS2);
@@ -858,6 +875,18 @@ mod tests {
         }
         check(f64::NAN);
         check(f64::INFINITY);
+        // The table nodes n/128 themselves (residual xs = +0) and their neighbours.
+        for n in 1..=109 {
+            let node = f64::from(n) / 128.0;
+            for x in [
+                node,
+                f64::from_bits(node.to_bits() - 1),
+                f64::from_bits(node.to_bits() + 1),
+            ] {
+                check(x);
+                check(-x);
+            }
+        }
         for _ in 0..1_000_000 {
             let u = (xorshift(&mut s) >> 11) as f64 / (1u64 << 53) as f64;
             check(1.8 * u - 0.9);

@@ -197,9 +197,52 @@ impl HelicopterParams {
 /// 0.0103 ulp. (Measured: over 45 million squares within 0.015 ulp of a midpoint, `pow` and
 /// `x * x` differ only within 0.0088 ulp of it.) That cuts the `pow` path from about 10 % of
 /// inputs to 4 %.
+///
+/// The common range `1e-13 ≤ x² ≤ 1e13` takes a shorter test with the same outcome (see
+/// [`SQUARE_FAST_T`]); everything else the general one.
 #[inline(always)]
 pub fn square_as_pow(x: f64) -> f64 {
     let r = x * x;
+    let bits = r.to_bits();
+    // 1e-13 ≤ r ≤ 1e13 (r is never negative; NaN bit patterns lie above both ends) and r not a
+    // power of two (mantissa bits not all zero).
+    if bits.wrapping_sub(SQUARE_FAST_LO) <= SQUARE_FAST_HI - SQUARE_FAST_LO && bits << 12 != 0 {
+        let residual = x.mul_add(x, -r); // exact: x² − r
+        // SQUARE_FAST_T·ulp(r), built from r's exponent: ulp(r) = 2^(e−52) here.
+        let limit = f64::from_bits((bits & EXPONENT_MASK).wrapping_add(SQUARE_FAST_T_OFFSET));
+        if residual.abs() <= limit {
+            return r;
+        }
+        return crate::glibc::pow2(x);
+    }
+    square_as_pow_general(x, r)
+}
+
+/// Bits of `1e-13`, the lower end of [`square_as_pow`]'s fast range.
+const SQUARE_FAST_LO: u64 = 0x3d3c_25c2_6849_7682;
+/// Bits of `1e13`, its upper end.
+const SQUARE_FAST_HI: u64 = 0x42a2_309c_e540_0000;
+/// The exponent field of an `f64`.
+const EXPONENT_MASK: u64 = 0x7ff0_0000_0000_0000;
+
+/// `RD(0.5 − 0.02)`: the largest `f64` not above `0.5 − c`, `c` the `f64` nearest 0.02
+/// (it is the `f64` nearest 0.48).
+///
+/// Why the fast test of [`square_as_pow`] is the general one: in `[1e-13, 1e13]`, for `r` not a
+/// power of two, `ulp = next_up(r) − r = 2^(e−52)` exactly and the residual `ρ` is exact with
+/// `|ρ| ≤ ulp/2`, so with `s = |ρ|/ulp ∈ [0, 1/2]` the general test `|0.5·ulp − |ρ|| ≥ c·ulp`
+/// reads `fl(1/2 − s) ≥ c` (scaling by a power of two is exact; the outer `abs` is of a
+/// non-negative number). For `s ≥ 1/4` the subtraction is exact (Sterbenz) and the test is
+/// `s ≤ 1/2 − c`; for `s < 1/4` both that and the original test hold (`fl(1/2 − s) ≥ 1/4 > c`).
+/// As `s` is an `f64`, `s ≤ 1/2 − c` is `s ≤ RD(1/2 − c)`, i.e. `|ρ| ≤ SQUARE_FAST_T·ulp`.
+pub const SQUARE_FAST_T: f64 = f64::from_bits(0x3fde_b851_eb85_1eb8);
+/// `bits(SQUARE_FAST_T·2^(e−52)) = bits(2^e) + SQUARE_FAST_T_OFFSET` (for `e ≥ −968`): the
+/// exponent of `SQUARE_FAST_T` is −2, so the offset moves it by `e − 54`.
+const SQUARE_FAST_T_OFFSET: u64 = 0x3fde_b851_eb85_1eb8u64.wrapping_sub(1075 << 52);
+
+/// The general test of [`square_as_pow`] (any `x`), given `r = x * x`.
+#[inline(always)]
+fn square_as_pow_general(x: f64, r: f64) -> f64 {
     // Normal, non-power-of-two results only: there the ulp is uniform around r.
     if r.is_finite() && r >= 1e-290 && (r.to_bits() & ((1u64 << 52) - 1)) != 0 {
         let residual = x.mul_add(x, -r); // exact: x² − r
@@ -338,15 +381,130 @@ impl Helicopter {
         tau: &[f64; 2],
         h: f64,
     ) -> Result<StepStats, IntegratorError> {
+        #[cfg(target_arch = "x86_64")]
+        if crate::integrator::has_fma() {
+            // SAFETY: the CPU has FMA.
+            return unsafe { self.integrate_fma(integrator, t0, x, u, tau, h) };
+        }
+        self.integrate_held(integrator, t0, x, u, tau, h)
+    }
+
+    /// [`integrate`](Self::integrate) on a CPU with FMA: all of it, the held inputs and the
+    /// integrator's body included, compiled for FMA (each `mul_add` one instruction, not a call
+    /// of libm's `fma`), with one feature check. Same operations, same bits.
+    ///
+    /// # Safety
+    /// The CPU must support FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "fma")]
+    unsafe fn integrate_fma(
+        &self,
+        integrator: &mut DormandPrince<4>,
+        t0: f64,
+        x: &mut [f64; 4],
+        u: &[f64; 2],
+        tau: &[f64; 2],
+        h: f64,
+    ) -> Result<StepStats, IntegratorError> {
+        self.integrate_held(integrator, t0, x, u, tau, h)
+    }
+
+    /// The body of [`integrate`](Self::integrate).
+    ///
+    /// If the integrator's memo holds the state-only terms at exactly this `x` and these
+    /// parameters (the end state of its previous call, the usual case in a loop), the first
+    /// evaluation `f(t0, x)` is assembled from them and the held inputs by the same operations
+    /// as [`HeldInputs::derivative`], so it is the same bits without the trigonometry and the
+    /// squares. The terms of the last stage of each step attempt are noted; those of the last
+    /// attempt, which is at the returned state, become the memo. The memo is keyed on exact
+    /// bits, so a state set from outside or new parameters simply miss it.
+    ///
+    /// Always inlined, so it compiles with the caller's FMA (or without it).
+    #[inline(always)]
+    fn integrate_held(
+        &self,
+        integrator: &mut DormandPrince<4>,
+        t0: f64,
+        x: &mut [f64; 4],
+        u: &[f64; 2],
+        tau: &[f64; 2],
+        h: f64,
+    ) -> Result<StepStats, IntegratorError> {
         let held = HeldInputs::new(&self.params, u, tau);
-        // Inlined into the integrator, so it is compiled with the integrator's FMA.
-        integrator.integrate(
-            #[inline(always)]
-            |_, x| held.derivative(x),
-            t0,
-            x,
-            h,
-        )
+        let key = held.key();
+        let f0 = integrator
+            .memo
+            .terms_at(x, &key)
+            .map(|t| held.derivative_from(x, t));
+        let mut rhs = HeldRhs {
+            held: &held,
+            last: None,
+        };
+        // Always inlined, so compiled with the caller's FMA.
+        let result = integrator.integrate_body(&mut rhs, f0, t0, x, h);
+        // On success the last end-of-step evaluation was at the returned state (the FSAL stage
+        // of the last step). `None` if there was none (a zero-length interval, the state is
+        // unchanged): the memo then stays as it is.
+        if let (Ok(_), Some(t)) = (&result, rhs.last) {
+            integrator.memo = EndTerms::new(x, key, t);
+        }
+        result
+    }
+}
+
+/// [`HeldInputs::derivative`] as the integrator's right-hand side, noting the terms at the end
+/// of each step attempt.
+struct HeldRhs<'a> {
+    held: &'a HeldInputs,
+    /// `(β2, γ1, γ2)` of the latest end-of-step evaluation.
+    last: Option<(f64, f64, f64)>,
+}
+
+impl crate::integrator::Rhs<4> for &mut HeldRhs<'_> {
+    #[inline(always)]
+    fn eval(&mut self, _t: f64, y: &[f64; 4]) -> [f64; 4] {
+        self.held.derivative(y)
+    }
+
+    #[inline(always)]
+    fn eval_end(&mut self, _t: f64, y: &[f64; 4]) -> [f64; 4] {
+        let t = self.held.terms(y);
+        self.last = Some(t);
+        self.held.derivative_from(y, t)
+    }
+}
+
+/// The state-only terms `(β2, γ1, γ2)` of [`HeldInputs::derivative`] at one state, with what
+/// they were computed from: the bits of the state and of the parameter combinations they use
+/// ([`HeldInputs::key`]). Kept in the integrator by [`Helicopter::integrate`] between calls.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct EndTerms {
+    /// Whether the fields below are set.
+    valid: bool,
+    /// Bits of the state.
+    state: [u64; 4],
+    /// [`HeldInputs::key`] of the parameters.
+    key: [u64; 6],
+    /// `(β2, γ1, γ2)` there.
+    terms: (f64, f64, f64),
+}
+
+impl EndTerms {
+    #[inline(always)]
+    fn new(x: &[f64; 4], key: [u64; 6], terms: (f64, f64, f64)) -> Self {
+        Self {
+            valid: true,
+            state: x.map(f64::to_bits),
+            key,
+            terms,
+        }
+    }
+
+    /// The terms, if they are those at exactly `x` with parameters of key `key`.
+    #[inline(always)]
+    fn terms_at(&self, x: &[f64; 4], key: &[u64; 6]) -> Option<(f64, f64, f64)> {
+        let same = self.valid & (self.state == x.map(f64::to_bits)) & (self.key == *key);
+        same.then_some(self.terms)
     }
 }
 
@@ -354,8 +512,9 @@ impl Helicopter {
 /// disturbance are held, each computed as `derivative` computes it.
 #[derive(Debug, Clone, Copy)]
 struct HeldInputs {
-    /// `(M·g)·Lcm`.
-    m_g_lcm: f64,
+    /// `−((M·g)·Lcm)`: `-(m_g_lcm * cos)` is `(−m_g_lcm) * cos` bit for bit (rounding to
+    /// nearest is symmetric), one negation per call instead of one per evaluation.
+    neg_m_g_lcm: f64,
     /// `M·Lcm²`.
     m_lcm2: f64,
     /// `(2·M)·Lcm²`.
@@ -382,7 +541,7 @@ impl HeldInputs {
         let m_lcm2 = p.m * lcm2;
         let beta1 = p.jp + m_lcm2;
         Self {
-            m_g_lcm: p.m * p.g * p.lcm,
+            neg_m_g_lcm: -(p.m * p.g * p.lcm),
             m_lcm2,
             two_m_lcm2: 2.0 * p.m * lcm2,
             beta1,
@@ -401,13 +560,25 @@ impl HeldInputs {
     /// [`Helicopter::derivative`] with these inputs: the same operations on the same values.
     #[inline(always)]
     fn derivative(&self, x: &[f64; 4]) -> [f64; 4] {
+        self.derivative_from(x, self.terms(x))
+    }
+
+    /// The state-only part of [`derivative`](Self::derivative): `(β2, γ1, γ2)` at `x`.
+    #[inline(always)]
+    fn terms(&self, x: &[f64; 4]) -> (f64, f64, f64) {
         let [theta, _psi, dtheta, dpsi] = *x;
         let (sin, cos) = crate::glibc::sin_cos(theta);
-        let beta2 = -(self.m_g_lcm * cos)
+        let beta2 = self.neg_m_g_lcm * cos
             - self.dp * dtheta
             - self.m_lcm2 * square_as_pow(dpsi) * sin * cos;
         let gamma1 = self.jy + self.m_lcm2 * square_as_pow(cos);
         let gamma2 = -(self.dy * dpsi) + self.two_m_lcm2 * dpsi * dtheta * sin * cos;
+        (beta2, gamma1, gamma2)
+    }
+
+    /// The rest of [`derivative`](Self::derivative), from the terms at `x`.
+    #[inline(always)]
+    fn derivative_from(&self, x: &[f64; 4], (beta2, gamma1, gamma2): (f64, f64, f64)) -> [f64; 4] {
         let g10 = self.kyp / gamma1;
         let g11 = self.kyy / gamma1;
         let gu1 = g10.mul_add(self.u[0], g11 * self.u[1]);
@@ -417,6 +588,21 @@ impl HeldInputs {
             (beta2 / self.beta1 + self.gu0) + self.tau0_beta1,
             (gamma2 / gamma1 + gu1) + self.tau1 / gamma1,
         ]
+    }
+
+    /// Bits of every held value [`terms`](Self::terms) uses: equal keys, equal terms at equal
+    /// states.
+    #[inline(always)]
+    fn key(&self) -> [u64; 6] {
+        [
+            self.neg_m_g_lcm,
+            self.dp,
+            self.m_lcm2,
+            self.jy,
+            self.dy,
+            self.two_m_lcm2,
+        ]
+        .map(f64::to_bits)
     }
 }
 
@@ -624,6 +810,77 @@ mod tests {
         }
     }
 
+    /// `integrate` with the memo (one integrator for the whole run, as in a control loop) gives
+    /// the same bits and counts as a fresh integrator for every call, and as the path compiled
+    /// without FMA; also when the state is set from outside, the parameters change, or a call
+    /// fails.
+    #[test]
+    fn integrate_with_memo_is_integrate_without() {
+        let mut s: u64 = 0x7f4a_7c15_9e37_79b9;
+        let mut u01 = move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut reused = DormandPrince::<4>::default();
+        let mut baseline = DormandPrince::<4>::default();
+        let mut heli = Helicopter::default();
+        let (mut x, mut xb) = ([0.1, -0.2, 0.3, 0.05], [0.1, -0.2, 0.3, 0.05]);
+        let mut hits = 0;
+        for k in 0..6000 {
+            match k % 1000 {
+                // The state set from outside (as by an FMU's set_real): no memo match.
+                250 => {
+                    x[2] += 1e-3;
+                    xb = x;
+                }
+                // New parameters: no memo match either.
+                500 => heli.params = HelicopterParams::quanser(),
+                750 => heli.params = HelicopterParams::default(),
+                _ => {}
+            }
+            let u = [10.0 * u01(), 10.0 * u01()];
+            let tau = if k % 3 == 0 {
+                [0.0, 0.0]
+            } else {
+                [0.01 * u01(), 0.01 * u01()]
+            };
+            let t0 = f64::from(k) * 1e-3;
+            let memo_before = reused.memo;
+            hits += usize::from(
+                memo_before
+                    .terms_at(&x, &HeldInputs::new(&heli.params, &u, &tau).key())
+                    .is_some(),
+            );
+            let a = heli
+                .integrate(&mut reused, t0, &mut x, &u, &tau, 1e-3)
+                .unwrap();
+            let mut y = xb;
+            let b = heli
+                .integrate(&mut DormandPrince::default(), t0, &mut y, &u, &tau, 1e-3)
+                .unwrap();
+            // The same code compiled without FMA (a software fma for each mul_add).
+            let c = heli
+                .integrate_held(&mut baseline, t0, &mut xb, &u, &tau, 1e-3)
+                .unwrap();
+            assert_eq!((a, a), (b, c), "k = {k}");
+            assert_eq!(x.map(f64::to_bits), y.map(f64::to_bits), "k = {k}");
+            assert_eq!(x.map(f64::to_bits), xb.map(f64::to_bits), "k = {k}");
+            // A failing call leaves state and memo usable.
+            if k % 1000 == 900 {
+                let mut z = x;
+                let bad = [f64::NAN, 0.0];
+                assert!(
+                    heli.integrate(&mut reused, t0, &mut z, &bad, &tau, 1e-3)
+                        .is_err()
+                );
+                assert_eq!(z.map(f64::to_bits), x.map(f64::to_bits));
+            }
+        }
+        assert!(hits > 5900, "{hits}");
+    }
+
     #[test]
     fn gravity_torque_vanishes_at_vertical_pitch() {
         let heli = Helicopter::default();
@@ -704,6 +961,56 @@ mod tests {
             }
         }
         assert!(in_band > 50_000, "{in_band}");
+    }
+
+    /// The fast test of `square_as_pow` gives the general test's answer: the constants, and
+    /// both on random squares across the fast range and its edges, near the 0.48-ulp limit.
+    #[test]
+    fn square_as_pow_fast_test_is_the_general_one() {
+        assert_eq!(SQUARE_FAST_LO, 1e-13f64.to_bits());
+        assert_eq!(SQUARE_FAST_HI, 1e13f64.to_bits());
+        // T ≤ 0.5 − 0.02 < next_up(T) (both subtractions from 0.5 are exact: Sterbenz).
+        let t = SQUARE_FAST_T;
+        assert!(0.5 - t >= 0.02 && 0.5 - f64::from_bits(t.to_bits() + 1) < 0.02);
+        for e in [-44, -1, 0, 1, 43] {
+            let p = 2f64.powi(e);
+            let want = t * 2f64.powi(e - 52);
+            let got =
+                f64::from_bits((p.to_bits() & EXPONENT_MASK).wrapping_add(SQUARE_FAST_T_OFFSET));
+            assert_eq!(got, want, "e = {e}");
+        }
+        let mut s: u64 = 0x1234_5678_9abc_def1;
+        let (mut near_limit, mut pow_path) = (0, 0);
+        for k in 0..4_000_000u32 {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            let u = (s >> 11) as f64 / (1u64 << 53) as f64;
+            let x = match k % 4 {
+                0 => 1.0 - 0.4 * u,
+                1 => 20.0 * u - 10.0,
+                2 => (1.0 + u) * 2f64.powi((k % 50) as i32 - 25),
+                // Around the range ends 1e-13 and 1e13 (x near 3.16e-7 and 3.16e6).
+                _ => {
+                    [1e-13f64.sqrt(), 1e13f64.sqrt()][(k / 4 % 2) as usize]
+                        * (1.0 + (u - 0.5) * 1e-6)
+                }
+            };
+            let r = x * x;
+            let ulp = f64::from_bits(r.to_bits() + 1) - r;
+            let s_ulp = x.mul_add(x, -r).abs() / ulp;
+            near_limit += usize::from((s_ulp - 0.48).abs() < 1e-3);
+            pow_path += usize::from(s_ulp > 0.48);
+            assert_eq!(
+                square_as_pow(x).to_bits(),
+                square_as_pow_general(x, r).to_bits(),
+                "x = {x:e}"
+            );
+        }
+        assert!(
+            near_limit > 1000 && pow_path > 10_000,
+            "{near_limit} {pow_path}"
+        );
     }
 
     #[test]

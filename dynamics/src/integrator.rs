@@ -247,29 +247,53 @@ fn steps_verb(estimated: &bool) -> &'static str {
     }
 }
 
-/// `Σ_j coef[j]·k[j][i]` in the summation order of OpenBLAS `dgemv_n` for 4-row matrices on
-/// the reference stack (see the module docs).
+/// `Σ_j coef[j]·k[j]` for every component, in the summation order of OpenBLAS `dgemv_n` for
+/// 4-row matrices on the reference stack (see the module docs).
+///
+/// The number of stages `S` is a constant, so the blocking below is resolved at compile time
+/// and every component runs the same straight-line code (which the compiler turns into packed
+/// operations across the `D` components: lane-wise the same IEEE operations, so the same bits
+/// as one component at a time).
 #[inline(always)]
-fn combine<const D: usize>(k: &[[f64; D]; N_STAGES + 1], coef: &[f64], i: usize) -> f64 {
-    let s = coef.len();
-    let mut y = 0.0;
+fn combine<const D: usize, const S: usize>(
+    k: &[[f64; D]; N_STAGES + 1],
+    coef: &[f64; S],
+) -> [f64; D] {
+    let mut y = [0.0; D];
     let mut j = 0;
-    while j + 4 <= s {
-        let mut t = k[j + 1][i] * coef[j + 1];
-        t = k[j][i].mul_add(coef[j], t);
-        t = k[j + 2][i].mul_add(coef[j + 2], t);
-        t = k[j + 3][i].mul_add(coef[j + 3], t);
-        y += t;
+    while j + 4 <= S {
+        for i in 0..D {
+            let mut t = k[j + 1][i] * coef[j + 1];
+            t = k[j][i].mul_add(coef[j], t);
+            t = k[j + 2][i].mul_add(coef[j + 2], t);
+            t = k[j + 3][i].mul_add(coef[j + 3], t);
+            y[i] += t;
+        }
         j += 4;
     }
-    if (s - j) & 2 != 0 {
-        y += k[j][i].mul_add(coef[j], k[j + 1][i] * coef[j + 1]);
+    if (S - j) & 2 != 0 {
+        for i in 0..D {
+            y[i] += k[j][i].mul_add(coef[j], k[j + 1][i] * coef[j + 1]);
+        }
         j += 2;
     }
-    if (s - j) & 1 != 0 {
-        y += k[j][i] * coef[j];
+    if (S - j) & 1 != 0 {
+        for i in 0..D {
+            y[i] += k[j][i] * coef[j];
+        }
     }
     y
+}
+
+/// Row `s` of `A`, its first `s` entries, as an array of constant length.
+const fn a_row<const S: usize>() -> [f64; S] {
+    let mut row = [0.0; S];
+    let mut j = 0;
+    while j < S {
+        row[j] = A[S][j];
+        j += 1;
+    }
+    row
 }
 
 /// scipy's `norm`: `np.linalg.norm(x) / x.size ** 0.5`, with the dot product as a sequential
@@ -281,6 +305,19 @@ fn rms_norm<const D: usize>(x: &[f64; D]) -> f64 {
         sum = v.mul_add(*v, sum);
     }
     sum.sqrt() / (D as f64).sqrt()
+}
+
+/// `a.max(b)` for operands that are not NaN (one compare-select; `f64::max` must also handle
+/// NaN). Equal to `f64::max` whenever neither is NaN and they are not zeros of opposite signs.
+#[inline(always)]
+fn max_not_nan(a: f64, b: f64) -> f64 {
+    if a > b { a } else { b }
+}
+
+/// `a.min(b)` for operands that are not NaN, like [`max_not_nan`].
+#[inline(always)]
+fn min_not_nan(a: f64, b: f64) -> f64 {
+    if a < b { a } else { b }
 }
 
 /// Whether the CPU has FMA (cached by the standard library after the first call).
@@ -302,18 +339,61 @@ fn next_up(t: f64) -> f64 {
     }
 }
 
+/// `x.is_finite()` as `x − x == 0` (the difference is NaN exactly for ±∞ and NaN): one
+/// subtraction and one compare, where `is_finite` next to other tests on the same number tends
+/// to compile into a long chain of integer bit tests.
+#[inline(always)]
+#[allow(clippy::eq_op)] // x − x is the point: 0 for finite x, NaN otherwise
+fn finite(x: f64) -> bool {
+    x - x == 0.0
+}
+
+/// Whether every component is finite; without early exit, so the test is branch-free (and
+/// can be packed) instead of one branch per component.
 #[inline(always)]
 fn all_finite<const D: usize>(x: &[f64; D]) -> bool {
-    x.iter().all(|v| v.is_finite())
+    x.iter().fold(true, |ok, v| ok & v.is_finite())
+}
+
+/// The right-hand side as the integrator calls it.
+pub(crate) trait Rhs<const D: usize> {
+    /// `f(t, y)`.
+    fn eval(&mut self, t: f64, y: &[f64; D]) -> [f64; D];
+
+    /// `f(t, y)` for the last stage of a step attempt (the FSAL stage, at the attempt's
+    /// solution); a model may note something about that state here.
+    #[inline(always)]
+    fn eval_end(&mut self, t: f64, y: &[f64; D]) -> [f64; D] {
+        self.eval(t, y)
+    }
+}
+
+/// A closure as a [`Rhs`].
+pub(crate) struct Plain<F>(pub(crate) F);
+
+impl<const D: usize, F: FnMut(f64, &[f64; D]) -> [f64; D]> Rhs<D> for Plain<F> {
+    #[inline(always)]
+    fn eval(&mut self, t: f64, y: &[f64; D]) -> [f64; D] {
+        (self.0)(t, y)
+    }
 }
 
 /// Embedded Dormand–Prince 5(4) integrator for a `D`-dimensional state, one scipy `solve_ivp`
-/// call per [`integrate`](Self::integrate). Holds only its settings and the stage scratch
-/// (`7 × D` numbers); it allocates nothing.
+/// call per [`integrate`](Self::integrate). Holds only its settings, the stage scratch
+/// (`7 × D` numbers) and a few numbers [`crate::Helicopter::integrate`] carries from one call to
+/// the next; it allocates nothing.
 #[derive(Debug, Clone)]
 pub struct DormandPrince<const D: usize> {
     settings: IntegratorSettings,
     k: [[f64; D]; N_STAGES + 1],
+    /// The helicopter's state-only terms at the end state of its last call (see
+    /// [`crate::helicopter::EndTerms`]); unused by the integrator itself.
+    pub(crate) memo: crate::helicopter::EndTerms,
+    /// The scaled error estimate of the latest step attempt. Stored, not kept in registers:
+    /// writing it out as one array lets the compiler pack its computation across components.
+    ratio: [f64; D],
+    /// Scratch of `select_initial_step`, stored for the same reason.
+    init: [[f64; D]; 5],
 }
 
 impl<const D: usize> Default for DormandPrince<D> {
@@ -322,6 +402,9 @@ impl<const D: usize> Default for DormandPrince<D> {
         Self {
             settings: IntegratorSettings::default(),
             k: [[0.0; D]; N_STAGES + 1],
+            memo: crate::helicopter::EndTerms::default(),
+            ratio: [0.0; D],
+            init: [[0.0; D]; 5],
         }
     }
 }
@@ -372,41 +455,45 @@ impl<const D: usize> DormandPrince<D> {
         #[cfg(target_arch = "x86_64")]
         if has_fma() {
             // SAFETY: the CPU has FMA (and so AVX).
-            return unsafe { self.integrate_fma(f, t0, y, h) };
+            return unsafe { self.integrate_fma(Plain(f), None, t0, y, h) };
         }
-        self.integrate_body(f, t0, y, h)
+        self.integrate_body(Plain(f), None, t0, y, h)
     }
 
-    /// [`integrate`](Self::integrate) compiled for FMA.
+    /// [`integrate_body`](Self::integrate_body) compiled for FMA.
     ///
     /// # Safety
     /// The CPU must support FMA.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "fma")]
-    unsafe fn integrate_fma(
+    pub(crate) unsafe fn integrate_fma(
         &mut self,
-        f: impl FnMut(f64, &[f64; D]) -> [f64; D],
+        f: impl Rhs<D>,
+        f0: Option<[f64; D]>,
         t0: f64,
         y: &mut [f64; D],
         h: f64,
     ) -> Result<StepStats, IntegratorError> {
-        self.integrate_body(f, t0, y, h)
+        self.integrate_body(f, f0, t0, y, h)
     }
 
+    /// [`integrate`](Self::integrate), optionally with `f0 = f(t0, y)` already known (it must
+    /// be exactly what `f` returns there; it still counts in `nfev`, as in scipy).
     #[inline(always)]
-    fn integrate_body(
+    pub(crate) fn integrate_body(
         &mut self,
-        mut f: impl FnMut(f64, &[f64; D]) -> [f64; D],
+        mut f: impl Rhs<D>,
+        f0: Option<[f64; D]>,
         t0: f64,
         y: &mut [f64; D],
         h: f64,
     ) -> Result<StepStats, IntegratorError> {
         let settings = self.settings;
-        if !t0.is_finite() {
+        if !finite(t0) {
             return Err(IntegratorError::InvalidTime { t0 });
         }
         let t_bound = t0 + h;
-        if !(h.is_finite() && h > 0.0 && t_bound.is_finite()) {
+        if !((h > 0.0) & finite(h) & finite(t_bound)) {
             return Err(IntegratorError::InvalidStepSize { t0, h });
         }
         if !all_finite(y) {
@@ -438,7 +525,10 @@ impl<const D: usize> DormandPrince<D> {
 
         let mut t = t0;
         let mut yc = *y;
-        let mut fc = f(t0, &yc);
+        let mut fc = match f0 {
+            Some(f0) => f0,
+            None => f.eval(t0, &yc),
+        };
         stats.nfev += 1;
         if !all_finite(&fc) {
             return Err(IntegratorError::NonFiniteState {
@@ -447,7 +537,16 @@ impl<const D: usize> DormandPrince<D> {
             });
         }
         let mut h_abs = select_initial_step(
-            &mut f, t0, &yc, &fc, t_bound, max_step, rtol, atol, &mut stats,
+            &mut f,
+            t0,
+            &yc,
+            &fc,
+            t_bound,
+            max_step,
+            rtol,
+            atol,
+            &mut stats,
+            &mut self.init,
         )?;
 
         // OdeSolver.step loop: until t reaches t_bound.
@@ -501,13 +600,13 @@ impl<const D: usize> DormandPrince<D> {
                         what: "derivative",
                     });
                 }
-                let mut ratio = [0.0; D];
+                let e = combine(&self.k, &E);
                 for i in 0..D {
-                    let scale = atol + yc[i].abs().max(y_new[i].abs()) * rtol;
-                    let err = combine(&self.k, &E, i) * step;
-                    ratio[i] = err / scale;
+                    // Both finite (checked), so the NaN-free maximum is `max`.
+                    let scale = atol + max_not_nan(yc[i].abs(), y_new[i].abs()) * rtol;
+                    self.ratio[i] = (e[i] * step) / scale;
                 }
-                let error_norm = rms_norm(&ratio);
+                let error_norm = rms_norm(&self.ratio);
                 if error_norm.is_nan() {
                     return Err(IntegratorError::NonFiniteState {
                         t: t_new,
@@ -553,7 +652,7 @@ impl<const D: usize> DormandPrince<D> {
     #[inline(always)]
     fn rk_step(
         &mut self,
-        f: &mut impl FnMut(f64, &[f64; D]) -> [f64; D],
+        f: &mut impl Rhs<D>,
         t: f64,
         y: &[f64; D],
         f0: &[f64; D],
@@ -561,28 +660,45 @@ impl<const D: usize> DormandPrince<D> {
     ) -> [f64; D] {
         let k = &mut self.k;
         k[0] = *f0;
-        for s in 1..N_STAGES {
-            let mut ys = [0.0; D];
-            for i in 0..D {
-                let dy = combine(k, &A[s][..s], i) * h;
-                ys[i] = y[i] + dy;
-            }
-            k[s] = f(t + C[s] * h, &ys);
-        }
+        // The five intermediate stages written out, so each combination has a constant number
+        // of terms (no loop over `s`, no blocking decided at run time).
+        k[1] = f.eval(t + C[1] * h, &stage_state(k, &a_row::<1>(), y, h));
+        k[2] = f.eval(t + C[2] * h, &stage_state(k, &a_row::<2>(), y, h));
+        k[3] = f.eval(t + C[3] * h, &stage_state(k, &a_row::<3>(), y, h));
+        k[4] = f.eval(t + C[4] * h, &stage_state(k, &a_row::<4>(), y, h));
+        k[5] = f.eval(t + C[5] * h, &stage_state(k, &a_row::<5>(), y, h));
+        let b = combine(k, &B);
         let mut y_new = [0.0; D];
         for i in 0..D {
-            y_new[i] = y[i] + h * combine(k, &B, i);
+            y_new[i] = y[i] + h * b[i];
         }
-        k[N_STAGES] = f(t + h, &y_new);
+        k[N_STAGES] = f.eval_end(t + h, &y_new);
         y_new
     }
+}
+
+/// The state of an intermediate stage, `y + (Σ_j a[j]·K[j])·h` as scipy's `y + dy` with
+/// `dy = np.dot(K[:s].T, a[:s]) * h`.
+#[inline(always)]
+fn stage_state<const D: usize, const S: usize>(
+    k: &[[f64; D]; N_STAGES + 1],
+    a: &[f64; S],
+    y: &[f64; D],
+    h: f64,
+) -> [f64; D] {
+    let c = combine(k, a);
+    let mut ys = [0.0; D];
+    for i in 0..D {
+        ys[i] = y[i] + c[i] * h;
+    }
+    ys
 }
 
 /// scipy `select_initial_step` (Hairer, Nørsett & Wanner, Sec. II.4) for the forward direction.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn select_initial_step<const D: usize>(
-    f: &mut impl FnMut(f64, &[f64; D]) -> [f64; D],
+    f: &mut impl Rhs<D>,
     t0: f64,
     y0: &[f64; D],
     f0: &[f64; D],
@@ -591,33 +707,33 @@ fn select_initial_step<const D: usize>(
     rtol: f64,
     atol: f64,
     stats: &mut StepStats,
+    scratch: &mut [[f64; D]; 5],
 ) -> Result<f64, IntegratorError> {
     let interval_length = (t_bound - t0).abs();
     if interval_length == 0.0 {
         return Ok(0.0);
     }
-    let mut scale = [0.0; D];
-    let mut a = [0.0; D];
-    let mut b = [0.0; D];
+    // The arrays live in the integrator's scratch: stored, their computation is packed.
+    let [scale, a, b, y1, c] = scratch;
     for i in 0..D {
         scale[i] = atol + y0[i].abs() * rtol;
         a[i] = y0[i] / scale[i];
         b[i] = f0[i] / scale[i];
     }
-    let d0 = rms_norm(&a);
-    let d1 = rms_norm(&b);
+    let d0 = rms_norm(a);
+    let d1 = rms_norm(b);
     let mut h0 = if d0 < 1e-5 || d1 < 1e-5 {
         1e-6
     } else {
         0.01 * d0 / d1
     };
     // Don't step past t_bound.
-    h0 = h0.min(interval_length);
-    let mut y1 = [0.0; D];
+    // h0 and the interval are positive numbers: the NaN-free minimum is `min`.
+    h0 = min_not_nan(h0, interval_length);
     for i in 0..D {
         y1[i] = y0[i] + h0 * f0[i];
     }
-    let f1 = f(t0 + h0, &y1);
+    let f1 = f.eval(t0 + h0, y1);
     stats.nfev += 1;
     if !all_finite(&f1) {
         return Err(IntegratorError::NonFiniteState {
@@ -625,23 +741,24 @@ fn select_initial_step<const D: usize>(
             what: "derivative",
         });
     }
-    let mut c = [0.0; D];
     for i in 0..D {
         c[i] = (f1[i] - f0[i]) / scale[i];
     }
-    let d2 = rms_norm(&c) / h0;
+    let d2 = rms_norm(c) / h0;
     if d1 <= 1e-15 && d2 <= 1e-15 {
         let h1 = 1e-6_f64.max(h0 * 1e-3);
         return Ok((100.0 * h0).min(h1).min(interval_length).min(max_step));
     }
-    let q = 0.01 / d1.max(d2);
+    // d1, d2 ≥ 0 are not NaN (finite f0, f1; an overflowing difference gives ∞, not NaN).
+    let q = 0.01 / max_not_nan(d1, d2);
     // The step is min(100·h0, h1, interval, max_step) with h1 = q^(1/5). When q is clearly
     // above the fifth power of the other three's minimum m0, h1 > m0 whatever the rounding of
     // `powf` (< 1 ulp) and of m0⁵ (a few ulps, against a 0.1 % margin), so the result is m0 and
     // the `powf` can be skipped: the usual case for a 1 ms step (q ≈ 1e-8, m0⁵ ≤ 1e-15).
-    let m0 = (100.0 * h0).min(interval_length).min(max_step);
+    // All positive, none NaN (max_step may be +∞).
+    let m0 = min_not_nan(min_not_nan(100.0 * h0, interval_length), max_step);
     let m0_5 = m0 * m0 * m0 * m0 * m0;
-    if m0 >= 1e-60 && m0.is_finite() && q.is_finite() && q >= 1.001 * m0_5 {
+    if (m0 >= 1e-60) & finite(m0) & finite(q) & (q >= 1.001 * m0_5) {
         return Ok(m0);
     }
     let h1 = q.powf(1.0 / (ERROR_ESTIMATOR_ORDER + 1.0));
@@ -908,7 +1025,9 @@ mod tests {
         for k in 0..2000 {
             let t = k as f64 * 1e-3;
             let sa = a.integrate(rhs, t, &mut ya, 1e-3).unwrap();
-            let sb = b.integrate_body(rhs, t, &mut yb, 1e-3).unwrap();
+            let sb = b
+                .integrate_body(Plain(rhs), None, t, &mut yb, 1e-3)
+                .unwrap();
             assert_eq!(sa, sb);
             assert_eq!(ya.map(f64::to_bits), yb.map(f64::to_bits), "k = {k}");
         }
@@ -916,7 +1035,9 @@ mod tests {
         let mut c = DormandPrince::<4>::new(settings(1e-8, 1e-10, f64::INFINITY)).unwrap();
         let (mut ya, mut yb) = ([0.3, -0.2, 1.0, 0.5], [0.3, -0.2, 1.0, 0.5]);
         let sa = c.integrate(rhs, 0.0, &mut ya, 5.0).unwrap();
-        let sb = c.integrate_body(rhs, 0.0, &mut yb, 5.0).unwrap();
+        let sb = c
+            .integrate_body(Plain(rhs), None, 0.0, &mut yb, 5.0)
+            .unwrap();
         assert!(sa.internal_steps > 10, "{sa:?}");
         assert_eq!(sa, sb);
         assert_eq!(ya.map(f64::to_bits), yb.map(f64::to_bits));
@@ -945,7 +1066,7 @@ mod tests {
             let f0 = f(0.0, &y0);
             let mut stats = StepStats::default();
             let got = select_initial_step(
-                &mut { f },
+                &mut Plain(f),
                 0.0,
                 &y0,
                 &f0,
@@ -954,6 +1075,7 @@ mod tests {
                 rtol,
                 atol,
                 &mut stats,
+                &mut [[0.0; 2]; 5],
             )
             .unwrap();
             // scipy's formula, always through powf.
@@ -982,6 +1104,25 @@ mod tests {
     }
 
     #[test]
+    fn finite_is_is_finite() {
+        for x in [
+            0.0,
+            -0.0,
+            1.0,
+            -1e308,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            5e-324,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            -f64::NAN,
+        ] {
+            assert_eq!(finite(x), x.is_finite(), "{x}");
+        }
+    }
+
+    #[test]
     fn combine_and_norm_orders() {
         let mut k = [[0.0; 4]; 7];
         for (j, row) in k.iter_mut().enumerate() {
@@ -990,11 +1131,22 @@ mod tests {
             }
         }
         // Exact small integers: any order gives the plain dot product.
-        let coef = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0];
-        for s in 1..=7 {
-            let want: f64 = (0..s).map(|j| k[j][1] * coef[j]).sum();
-            assert_eq!(combine(&k, &coef[..s], 1), want);
+        fn check<const S: usize>(k: &[[f64; 4]; 7]) {
+            let coef: [f64; S] = std::array::from_fn(|j| (j + 1) as f64);
+            let got = combine(k, &coef);
+            for (i, g) in got.iter().enumerate() {
+                let want: f64 = (0..S).map(|j| k[j][i] * coef[j]).sum();
+                assert_eq!(*g, want, "S = {S}, i = {i}");
+            }
         }
+        check::<1>(&k);
+        check::<2>(&k);
+        check::<3>(&k);
+        check::<4>(&k);
+        check::<5>(&k);
+        check::<6>(&k);
+        check::<7>(&k);
+        assert_eq!(a_row::<3>(), [A[3][0], A[3][1], A[3][2]]);
         assert_eq!(rms_norm(&[3.0, 4.0, 0.0, 0.0]), 2.5);
         assert_eq!(next_up(1.0), 1.0 + f64::EPSILON);
         assert_eq!(next_up(0.0), f64::from_bits(1));
