@@ -769,6 +769,8 @@ struct RecordPlan {
     buffers: Buffers,
     /// Per column: where its value is.
     columns: Vec<Source>,
+    /// When every column is a Real the exchange read: its index in the exchange buffers.
+    all_exchanged_reals: Option<Vec<usize>>,
     row: Vec<f64>,
 }
 
@@ -902,7 +904,7 @@ impl RecordPlan {
         for b in &mut batches {
             b.offset = own.alloc(b.ty, b.vrs.len());
         }
-        let columns = at
+        let columns: Vec<Source> = at
             .iter()
             .map(|a| match *a {
                 Slot::Own(b, i) => Source::Own(batches[b].ty, batches[b].offset + i),
@@ -910,11 +912,35 @@ impl RecordPlan {
                 Slot::Exchanged(src) => src,
             })
             .collect();
+        let all_exchanged_reals = columns
+            .iter()
+            .map(|c| match *c {
+                Source::Exchanged(BaseType::Real, i) => Some(i),
+                _ => None,
+            })
+            .collect();
         RecordPlan {
             batches,
             buffers: own,
             columns,
+            all_exchanged_reals,
             row: vec![0.0; recorded.len()],
+        }
+    }
+
+    /// Fill the row from the plan's own buffers and the exchange buffers, any type.
+    fn assemble_row(&mut self, exchanged: &Buffers) {
+        for (slot, &src) in self.row.iter_mut().zip(&self.columns) {
+            let (b, ty, i) = match src {
+                Source::Own(ty, i) => (&self.buffers, ty, i),
+                Source::Exchanged(ty, i) => (exchanged, ty, i),
+            };
+            *slot = match ty {
+                BaseType::Real => b.real[i],
+                BaseType::Integer => b.integer[i] as f64,
+                BaseType::Boolean => f64::from(u8::from(b.boolean[i])),
+                BaseType::String => f64::NAN,
+            };
         }
     }
 }
@@ -1220,17 +1246,14 @@ impl Master {
             };
             r.map_err(fail(&self.components, b.component, time))?;
         }
-        for (slot, &src) in plan.row.iter_mut().zip(&plan.columns) {
-            let (b, ty, i) = match src {
-                Source::Own(ty, i) => (&plan.buffers, ty, i),
-                Source::Exchanged(ty, i) => (&self.buffers, ty, i),
-            };
-            *slot = match ty {
-                BaseType::Real => b.real[i],
-                BaseType::Integer => b.integer[i] as f64,
-                BaseType::Boolean => f64::from(u8::from(b.boolean[i])),
-                BaseType::String => f64::NAN,
-            };
+        if let Some(at) = &plan.all_exchanged_reals {
+            // The common case: every column a Real the exchange read. One load per column.
+            let real = &self.buffers.real;
+            for (slot, &i) in plan.row.iter_mut().zip(at) {
+                *slot = real[i];
+            }
+        } else {
+            plan.assemble_row(&self.buffers);
         }
         for o in observers.iter_mut() {
             if o.wants(k) {
