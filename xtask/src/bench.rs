@@ -44,6 +44,18 @@ fn median(v: &[f64]) -> f64 {
     }
 }
 
+/// The ratio of `a`'s time to `b`'s: the median of the per-repetition ratios when both ran in
+/// the same repetitions (each repetition runs every measurement back to back, so a slow
+/// stretch of a shared machine slows both sides of a ratio), else the ratio of the medians.
+fn ratio(a: &Sample, b: &Sample) -> f64 {
+    if a.walls.len() == b.walls.len() && a.walls.len() > 1 {
+        let r: Vec<f64> = a.walls.iter().zip(&b.walls).map(|(x, y)| x / y).collect();
+        median(&r)
+    } else {
+        median(&a.walls) / median(&b.walls)
+    }
+}
+
 fn spread(v: &[f64]) -> (f64, f64) {
     let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
     let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
@@ -153,11 +165,7 @@ fn python_wall(python: &Path, script: &Path, stop_time: f64) -> Result<Option<f6
 
 /// The speed targets of DESIGN §10, each as one line: measured ratio, target, met or not.
 fn targets(b1: &[Sample]) -> Vec<String> {
-    let find = |prefix: &str| {
-        b1.iter()
-            .find(|s| s.name.starts_with(prefix))
-            .map(|s| median(&s.walls))
-    };
+    let find = |prefix: &str| b1.iter().find(|s| s.name.starts_with(prefix));
     let Some(orchestrated) = find("orchestrator, both") else {
         return Vec::new();
     };
@@ -175,11 +183,11 @@ fn targets(b1: &[Sample]) -> Vec<String> {
         ));
     };
     if let Some(floor) = find("in-process floor") {
-        line("time / floor", orchestrated / floor, 1.2, false);
+        line("time / floor", ratio(orchestrated, floor), 1.2, false);
         if let Some(silent) = find("orchestrator, no per-step") {
             line(
                 "(no per-step output) time / floor",
-                silent / floor,
+                ratio(silent, floor),
                 1.2,
                 false,
             );
@@ -188,7 +196,7 @@ fn targets(b1: &[Sample]) -> Vec<String> {
     if let Some(fmpy) = find("fmpy master") {
         line(
             "speed-up over the fmpy master",
-            fmpy / orchestrated,
+            ratio(fmpy, orchestrated),
             10.0,
             true,
         );
@@ -196,12 +204,61 @@ fn targets(b1: &[Sample]) -> Vec<String> {
     if let Some(original) = find("original notebook") {
         line(
             "speed-up over the original notebook",
-            original / orchestrated,
+            ratio(original, orchestrated),
             400.0,
             true,
         );
     }
     lines
+}
+
+/// Instructions per communication step of `function` (callgrind counting only inside it),
+/// marginal between a `short` and a `long` run so that setup and the last step cancel out;
+/// `None` when valgrind is not installed.
+fn instructions_per_step(
+    command: &dyn Fn(usize) -> Command,
+    function: &str,
+    short: usize,
+    long: usize,
+) -> Result<Option<f64>> {
+    let have = Command::new("valgrind")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !have {
+        return Ok(None);
+    }
+    let count = |n: usize| -> Result<f64> {
+        let inner = command(n);
+        let out_file =
+            std::env::temp_dir().join(format!("bench-callgrind-{}.out", std::process::id()));
+        let mut c = Command::new("valgrind");
+        c.arg("--tool=callgrind")
+            .arg(format!("--toggle-collect={function}"))
+            .arg(format!("--callgrind-out-file={}", out_file.display()))
+            .arg(inner.get_program())
+            .args(inner.get_args());
+        let out = c.output().context("cannot start valgrind")?;
+        let _ = std::fs::remove_file(&out_file);
+        if !out.status.success() {
+            bail!(
+                "callgrind of {:?} failed: {}",
+                inner.get_program(),
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+        // "==PID== I   refs:      7,378,043"
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        let refs = stderr
+            .lines()
+            .find_map(|l| {
+                l.split_once("I   refs:")
+                    .map(|(_, r)| r.trim().replace(',', ""))
+            })
+            .context("callgrind printed no instruction count")?;
+        Ok(refs.parse::<f64>()?)
+    };
+    Ok(Some((count(long)? - count(short)?) / (long - short) as f64))
 }
 
 /// Run the benchmarks and print the table.
@@ -350,7 +407,6 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
     }
     let original_note = original_notes.join("; ");
 
-    let floor_median = median(&b1[0].walls);
     println!(
         "\nB1: one scenario, {stop_time} s = {steps} steps of 1 ms, learning on, {reps} repetition(s)"
     );
@@ -370,12 +426,12 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
             lo,
             hi,
             us,
-            m / floor_median,
+            ratio(s, &b1[0]),
             s.note
         );
         json_b1.push(serde_json::json!({
             "name": s.name, "what": s.note, "wall_s_median": m, "wall_s_min": lo,
-            "wall_s_max": hi, "us_per_step": us, "ratio_to_floor": m / floor_median,
+            "wall_s_max": hi, "us_per_step": us, "ratio_to_floor": ratio(s, &b1[0]),
             "repetitions": s.walls.len(),
         }));
     }
@@ -388,6 +444,66 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
     }
     if quick {
         println!("(--quick: a 2 s horizon, one repetition; the ratios are not representative)");
+    }
+
+    // B1 in instructions: deterministic where wall time on a shared machine is not.
+    let (short, long) = if quick { (200, 600) } else { (1000, 3000) };
+    let floor_cmd = |n: usize| {
+        let mut c = Command::new(&floor_bin);
+        c.args(["--steps", &n.to_string()]);
+        c
+    };
+    let orch_cmd = |n: usize, every_step: bool| {
+        let t = format!("{}", n as f64 * 1e-3);
+        let mut c = Command::new(&orch_bin);
+        c.arg("-q").arg("run").arg(&system);
+        c.args(["--stop-time", &t, "--step-size", "0.001"]);
+        if !every_step {
+            c.args(["--output-interval", &t]);
+        }
+        c.arg("--output").arg(out_dir.join("callgrind.csv"));
+        c
+    };
+    let counted = [
+        (
+            "in-process floor (no FMI)",
+            instructions_per_step(&|n| floor_cmd(n), "bench::run_floor", short, long)?,
+        ),
+        (
+            "orchestrator, both FMUs, CSV every step (main thread)",
+            instructions_per_step(
+                &|n| orch_cmd(n, true),
+                "orchestrator::algorithm::Master::run",
+                short,
+                long,
+            )?,
+        ),
+        (
+            "orchestrator, no per-step output",
+            instructions_per_step(
+                &|n| orch_cmd(n, false),
+                "orchestrator::algorithm::Master::run",
+                short,
+                long,
+            )?,
+        ),
+    ];
+    let mut json_instr = Vec::new();
+    match counted[0].1 {
+        None => println!("\n(instructions per step skipped: valgrind is not installed)"),
+        Some(floor) => {
+            println!(
+                "\nB1, instructions per step (callgrind inside the loop function, marginal \
+                 between {short} and {long} steps)"
+            );
+            for (name, n) in &counted {
+                if let Some(n) = n {
+                    println!("{name:<55} {n:>8.0} {:>6.2}× floor", n / floor);
+                    json_instr.push(serde_json::json!({"name": name, "instructions_per_step": n,
+                        "ratio_to_floor": n / floor}));
+                }
+            }
+        }
     }
 
     println!("\nB2: where a step's time goes (criterion, median)");
@@ -418,6 +534,7 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
         "stop_time": stop_time,
         "b1": json_b1,
         "b2": b2.iter().map(|(n, us)| serde_json::json!({"name": n, "us": us})).collect::<Vec<_>>(),
+        "b1_instructions": json_instr,
         "b3": b3.iter().map(|(j, n, w)| serde_json::json!({"jobs": j, "scenarios": n, "wall_s": w, "runs_per_s": *n as f64 / w})).collect::<Vec<_>>(),
         "note": original_note,
         "targets": targets,

@@ -45,7 +45,7 @@ enum Cmd {
         quick: bool,
         /// Repetitions of each B1 measurement (the runs take 20–250 ms, so the median of
         /// several is needed on a shared machine).
-        #[arg(long, default_value_t = 9)]
+        #[arg(long, default_value_t = 15)]
         repetitions: usize,
     },
     /// Run every test: cargo tests, the rust-fmi importer cross-check (needs libclang-dev), then
