@@ -342,8 +342,13 @@ impl<M: ControlAffine> LearningController<M> {
         self.tentative_valid = false;
     }
 
-    /// The first component with `|z1_i| ≥ kb_i` in `outputs`, if any (for a warning).
+    /// The first component with `|z1_i| ≥ kb_i` in `outputs`, if any (for a warning); `None` at
+    /// once when `outputs.barrier_reached` (the sample's own result of that test) is false.
     pub fn barrier_violation(&self, outputs: &Outputs) -> Option<BarrierViolation> {
+        if !outputs.barrier_reached {
+            // The sample's own flag, the same test: no search in the common case.
+            return None;
+        }
         outputs
             .z1
             .iter()

@@ -240,12 +240,6 @@ impl ControllerFmu {
 
     fn warn_barrier(&mut self, ctx: &Context) {
         let Some(c) = &self.controller else { return };
-        if !c.held_outputs().barrier_reached {
-            // The common case, decided by the flag the sample computed (the same test as
-            // barrier_violation's): re-arm the warning without searching for the component.
-            self.barrier_warned = false;
-            return;
-        }
         match c.barrier_violation(c.held_outputs()) {
             Some(v) if !self.barrier_warned => {
                 self.barrier_warned = true;

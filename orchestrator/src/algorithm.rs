@@ -631,6 +631,16 @@ impl Buffers {
             BaseType::String => unreachable!("String connections are refused by connect"),
         }
     }
+
+    /// Copy `n` slots of type `ty` from offset `from` to offset `to`.
+    fn copy_within(&mut self, ty: BaseType, from: usize, n: usize, to: usize) {
+        match ty {
+            BaseType::Real => self.real.copy_within(from..from + n, to),
+            BaseType::Integer => self.integer.copy_within(from..from + n, to),
+            BaseType::Boolean => self.boolean.copy_within(from..from + n, to),
+            BaseType::String => {}
+        }
+    }
 }
 
 /// One batched get (or set) of a component: value references and a slice of a typed buffer.
@@ -1049,13 +1059,7 @@ fn exchange(
                         b.component,
                         time,
                     ))?;
-                    let (from, n) = (w.offset, b.vrs.len());
-                    match b.ty {
-                        BaseType::Real => buffers.real.copy_within(from..from + n, b.offset),
-                        BaseType::Integer => buffers.integer.copy_within(from..from + n, b.offset),
-                        BaseType::Boolean => buffers.boolean.copy_within(from..from + n, b.offset),
-                        BaseType::String => {}
-                    }
+                    buffers.copy_within(b.ty, w.offset, b.vrs.len(), b.offset);
                 }
                 _ => get_into(s, b.ty, &b.vrs, buffers, b.offset).map_err(fail(
                     components,
@@ -1230,21 +1234,12 @@ impl Master {
         }
         let plan = &mut self.record;
         for b in &plan.batches {
-            let s = &mut self.components[b.component].slave;
-            let n = b.vrs.len();
-            let r = match b.ty {
-                BaseType::Real => {
-                    s.get_real(&b.vrs, &mut plan.buffers.real[b.offset..b.offset + n])
-                }
-                BaseType::Integer => {
-                    s.get_integer(&b.vrs, &mut plan.buffers.integer[b.offset..b.offset + n])
-                }
-                BaseType::Boolean => {
-                    s.get_boolean(&b.vrs, &mut plan.buffers.boolean[b.offset..b.offset + n])
-                }
-                BaseType::String => Ok(()),
-            };
-            r.map_err(fail(&self.components, b.component, time))?;
+            let s = self.components[b.component].slave.as_mut();
+            get_into(s, b.ty, &b.vrs, &mut plan.buffers, b.offset).map_err(fail(
+                &self.components,
+                b.component,
+                time,
+            ))?;
         }
         if let Some(at) = &plan.all_exchanged_reals {
             // The common case: every column a Real the exchange read. One load per column.

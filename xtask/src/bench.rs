@@ -261,6 +261,26 @@ fn instructions_per_step(
     Ok(Some((count(long)? - count(short)?) / (long - short) as f64))
 }
 
+/// `orchestrator -q run SYSTEM` for `stop_time` s in 1 ms steps, writing a CSV row every step
+/// or only the final one.
+fn orchestrator_run(
+    bin: &Path,
+    system: &Path,
+    stop_time: f64,
+    every_step: bool,
+    csv: &Path,
+) -> Command {
+    let stop = stop_time.to_string();
+    let mut c = Command::new(bin);
+    c.arg("-q").arg("run").arg(system);
+    c.args(["--stop-time", &stop, "--step-size", "0.001"]);
+    if !every_step {
+        c.args(["--output-interval", &stop]);
+    }
+    c.arg("--output").arg(csv);
+    c
+}
+
 /// Run the benchmarks and print the table.
 pub fn bench(opts: &BenchOptions) -> Result<()> {
     let quick = opts.quick;
@@ -325,18 +345,7 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
     for _ in 0..reps {
         b1[0].walls.push(floor_wall(&floor_bin, steps)?);
         let (w, _) = timed(
-            Command::new(&orch_bin)
-                .arg("-q")
-                .arg("run")
-                .arg(&system)
-                .args([
-                    "--stop-time",
-                    &stop_time.to_string(),
-                    "--step-size",
-                    "0.001",
-                ])
-                .arg("--output")
-                .arg(&csv)
+            orchestrator_run(&orch_bin, &system, stop_time, true, &csv)
                 .arg("--timing-json")
                 .arg(&timing),
         )?;
@@ -347,22 +356,15 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
         b1[3].walls.push(w);
         // The same run recording only the final row: the co-simulation without result output.
         output(
-            Command::new(&orch_bin)
-                .arg("-q")
-                .arg("run")
-                .arg(&system)
-                .args([
-                    "--stop-time",
-                    &stop_time.to_string(),
-                    "--step-size",
-                    "0.001",
-                    "--output-interval",
-                    &stop_time.to_string(),
-                ])
-                .arg("--output")
-                .arg(out_dir.join("orchestrator-final-row.csv"))
-                .arg("--timing-json")
-                .arg(&timing),
+            orchestrator_run(
+                &orch_bin,
+                &system,
+                stop_time,
+                false,
+                &out_dir.join("orchestrator-final-row.csv"),
+            )
+            .arg("--timing-json")
+            .arg(&timing),
         )?;
         let t: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&timing)?)?;
         b1[2]
@@ -454,15 +456,8 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
         c
     };
     let orch_cmd = |n: usize, every_step: bool| {
-        let t = format!("{}", n as f64 * 1e-3);
-        let mut c = Command::new(&orch_bin);
-        c.arg("-q").arg("run").arg(&system);
-        c.args(["--stop-time", &t, "--step-size", "0.001"]);
-        if !every_step {
-            c.args(["--output-interval", &t]);
-        }
-        c.arg("--output").arg(out_dir.join("callgrind.csv"));
-        c
+        let csv = out_dir.join("callgrind.csv");
+        orchestrator_run(&orch_bin, &system, n as f64 * 1e-3, every_step, &csv)
     };
     let counted = [
         (
