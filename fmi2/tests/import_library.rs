@@ -14,7 +14,7 @@ use fmi2::ffi::{fmi2Status, fmi2StatusKind};
 use fmi2::import::library::FUNCTION_NAMES;
 use fmi2::import::{
     ErrorStatus, ExtractOptions, FmiError, Fmu, ImportError, Instance, LIBRARY_EXTENSION, Library,
-    PLATFORM, Status,
+    PLATFORM, Status, StepCall, StepFailure,
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -441,6 +441,102 @@ fn fatal_stops_all_calls_and_skips_free() {
         (2, 0),
         "no fmi2FreeInstance after fmi2Fatal"
     );
+}
+
+#[test]
+fn step_calls_move_the_same_values_as_the_safe_methods() {
+    let dir = fake_fmu_dir(|s| s);
+    let fmu = Fmu::open(dir.path()).unwrap();
+    let mut safe = initialized(&fmu, "safe");
+    let mut bare = initialized(&fmu, "bare");
+    for (k, u) in [0.5, 1.5, -2.0].into_iter().enumerate() {
+        let t = k as f64 * 0.1;
+        safe.set_real(&[0], &[u]).unwrap();
+        safe.set_integer(&[0], &[k as i32]).unwrap();
+        safe.set_boolean(&[0], &[k % 2 == 1]).unwrap();
+        safe.do_step(t, 0.1, true).unwrap();
+        let (mut r, mut i, mut b) = ([0.0; 2], [0; 1], [false; 1]);
+        safe.get_real(&[0, 1], &mut r).unwrap();
+        safe.get_integer(&[0], &mut i).unwrap();
+        safe.get_boolean(&[0], &mut b).unwrap();
+
+        let calls = bare.step_calls();
+        calls.set_real(&[0], &[u]).unwrap();
+        calls.set_integer(&[0], &[k as i32]).unwrap();
+        calls.set_boolean(&[0], &[k % 2 == 1]).unwrap();
+        calls.do_step(t, 0.1).unwrap();
+        let (mut r2, mut i2, mut b2) = ([f64::NAN; 2], [-1; 1], [k % 2 == 0; 1]);
+        calls.get_real(&[0, 1], &mut r2).unwrap();
+        calls.get_integer(&[0], &mut i2).unwrap();
+        calls.get_boolean(&[0], &mut b2).unwrap();
+        assert_eq!((r, i, b), (r2, i2, b2), "step {k}");
+    }
+    // fmi2Warning is success (the FMU logged it).
+    assert_eq!(bare.step_calls().set_real(&[0], &[13.0]), Ok(()));
+    // More Booleans than one stack chunk: passed in several calls, all converted.
+    let many = vec![0u32; 150];
+    let mut out = vec![false; 150];
+    bare.step_calls().set_boolean(&many, &[true; 150]).unwrap();
+    bare.step_calls().get_boolean(&many, &mut out).unwrap();
+    assert!(out.iter().all(|&b| b));
+}
+
+#[test]
+fn step_call_failures_become_the_errors_of_the_safe_methods() {
+    let dir = fake_fmu_dir(|s| s);
+    let fmu = Fmu::open(dir.path()).unwrap();
+    let mut a = initialized(&fmu, "a");
+    let mut b = initialized(&fmu, "b");
+
+    let failure = a.step_calls().do_step(0.0, 2.0).unwrap_err();
+    assert_eq!(
+        failure,
+        StepFailure {
+            call: StepCall::DoStep,
+            code: Some(2)
+        }
+    );
+    expect_error(
+        Err(a.step_error(failure)),
+        "fmi2DoStep",
+        ErrorStatus::Discard,
+        "step 2 too long",
+    );
+    let failure = b.step_calls().get_real(&[99], &mut [0.0]).unwrap_err();
+    assert_eq!(failure.call, StepCall::GetReal);
+    expect_error(
+        Err(b.step_error(failure)),
+        "fmi2GetReal",
+        ErrorStatus::Error,
+        "unknown value reference 99",
+    );
+
+    // fmi2Fatal marks the library fatal at once: the other instance is not called any more.
+    let mut a = initialized(&fmu, "a2");
+    a.step_calls().set_real(&[0], &[666.0]).unwrap();
+    let failure = a.step_calls().do_step(0.0, 0.1).unwrap_err();
+    assert_eq!(failure.code, Some(4));
+    assert!(fmu.library().unwrap().is_fatal());
+    expect_error(
+        Err(a.step_error(failure)),
+        "fmi2DoStep",
+        ErrorStatus::Fatal,
+        "the number of the beast at t=0",
+    );
+    let failure = b.step_calls().set_real(&[0], &[1.0]).unwrap_err();
+    assert_eq!(
+        failure,
+        StepFailure {
+            call: StepCall::SetReal,
+            code: None
+        }
+    );
+    let err = b.step_error(failure);
+    assert_eq!(
+        (err.function, err.status),
+        ("fmi2SetReal", ErrorStatus::Fatal)
+    );
+    assert!(err.detail.unwrap().contains("not called"));
 }
 
 #[test]

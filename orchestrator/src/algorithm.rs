@@ -29,8 +29,9 @@ use std::time::{Duration, Instant};
 use fmi2::model_description::{BaseType, Causality};
 
 use crate::observer::{Column, Grid, Observer};
+use crate::ports::{Buffers, DirectPorts, Ports, TraitPorts};
 use crate::slave::{
-    ModelInfo, Slave, SlaveError, SlaveResult, Value, VariableInfo, base_type_name, causality_name,
+    ModelInfo, Slave, SlaveError, Value, VariableInfo, base_type_name, causality_name,
 };
 
 /// Order in which the master exchanges values.
@@ -215,6 +216,12 @@ pub struct Connection {
 struct Component {
     name: String,
     slave: Box<dyn Slave>,
+}
+
+impl AsMut<dyn Slave + 'static> for Component {
+    fn as_mut(&mut self) -> &mut (dyn Slave + 'static) {
+        self.slave.as_mut()
+    }
 }
 
 /// Whether `value` may be set on `v` (labelled `label`) before initialization: same base type,
@@ -496,12 +503,13 @@ impl SystemBuilder {
             .iter()
             .map(|c| (self.label(c.from), self.label(c.to)))
             .collect();
+        let programs = Programs::compile(&init_stages, step_stages.as_ref());
         Ok(Master {
             algorithm,
             components: self.components,
             start_values,
-            stages: init_stages,
-            jacobi: step_stages,
+            stage_count: init_stages.len(),
+            programs,
             record,
             columns,
             buffers,
@@ -606,41 +614,6 @@ fn topological_stages(sys: &SystemBuilder) -> Result<Vec<Vec<usize>>, Vec<String
         }
     }
     Ok(stages)
-}
-
-/// Typed scratch buffers shared by all stages.
-#[derive(Default)]
-struct Buffers {
-    real: Vec<f64>,
-    integer: Vec<i32>,
-    boolean: Vec<bool>,
-}
-
-impl Buffers {
-    /// Reserve `n` slots of type `ty`; returns the offset of the first.
-    fn alloc(&mut self, ty: BaseType, n: usize) -> usize {
-        fn grow<T: Clone>(v: &mut Vec<T>, n: usize, zero: T) -> usize {
-            let at = v.len();
-            v.resize(at + n, zero);
-            at
-        }
-        match ty {
-            BaseType::Real => grow(&mut self.real, n, 0.0),
-            BaseType::Integer => grow(&mut self.integer, n, 0),
-            BaseType::Boolean => grow(&mut self.boolean, n, false),
-            BaseType::String => unreachable!("String connections are refused by connect"),
-        }
-    }
-
-    /// Copy `n` slots of type `ty` from offset `from` to offset `to`.
-    fn copy_within(&mut self, ty: BaseType, from: usize, n: usize, to: usize) {
-        match ty {
-            BaseType::Real => self.real.copy_within(from..from + n, to),
-            BaseType::Integer => self.integer.copy_within(from..from + n, to),
-            BaseType::Boolean => self.boolean.copy_within(from..from + n, to),
-            BaseType::String => {}
-        }
-    }
 }
 
 /// One batched get (or set) of a component: value references and a slice of a typed buffer.
@@ -978,10 +951,10 @@ pub struct Master {
     algorithm: Algorithm,
     components: Vec<Component>,
     start_values: Vec<(usize, u32, Value)>,
-    /// Gauss–Seidel stages in dependency order (also used for initialization).
-    stages: Vec<Stage>,
-    /// The single stage of the Jacobi algorithm, if chosen.
-    jacobi: Option<Stage>,
+    /// Number of Gauss–Seidel stages.
+    stage_count: usize,
+    /// The exchanges of initialization and of every communication point, as op lists.
+    programs: Programs,
     record: RecordPlan,
     columns: Vec<Column>,
     buffers: Buffers,
@@ -1021,80 +994,311 @@ fn fail(
     }
 }
 
-/// One typed get of `vrs` into `buffers` from `offset` on.
-fn get_into(
-    s: &mut dyn Slave,
-    ty: BaseType,
-    vrs: &[u32],
-    buffers: &mut Buffers,
-    offset: usize,
-) -> SlaveResult {
-    let n = vrs.len();
-    match ty {
-        BaseType::Real => s.get_real(vrs, &mut buffers.real[offset..offset + n]),
-        BaseType::Integer => s.get_integer(vrs, &mut buffers.integer[offset..offset + n]),
-        BaseType::Boolean => s.get_boolean(vrs, &mut buffers.boolean[offset..offset + n]),
-        BaseType::String => Ok(()),
+/// Why the stepping loop stopped early: a call of a component failed (with the small error of
+/// its [`Ports`], made into a [`MasterError::Slave`] once the loop has let go of the
+/// components), or an observer failed.
+enum Stop<E> {
+    Call {
+        component: usize,
+        time: f64,
+        error: E,
+    },
+    Master(MasterError),
+}
+
+impl<E> From<MasterError> for Stop<E> {
+    fn from(e: MasterError) -> Self {
+        Stop::Master(e)
     }
 }
 
-/// The gets of `stage` (with `recording`, the extended ones that also read the recorded
-/// outputs), the copies from outputs to inputs, then its sets.
-fn exchange(
-    components: &mut [Component],
-    buffers: &mut Buffers,
-    stage: &Stage,
-    time: f64,
-    gets: bool,
-    sets: bool,
-    recording: bool,
-) -> Result<(), MasterError> {
-    if gets {
+impl<E> From<std::io::Error> for Stop<E> {
+    fn from(e: std::io::Error) -> Self {
+        Stop::Master(e.into())
+    }
+}
+
+/// `map_err` for a call of component `c` at `time`.
+fn stop<E>(component: usize, time: f64) -> impl FnOnce(E) -> Stop<E> {
+    move |error| Stop::Call {
+        component,
+        time,
+        error,
+    }
+}
+
+/// One step of an exchange, resolved to indices at build time.
+#[derive(Debug, Clone, Copy)]
+enum Op {
+    /// `fmi2Get*` of `vrs` (a range of [`Program::vrs`]) into the buffers at `offset`.
+    Get {
+        component: usize,
+        ty: BaseType,
+        vrs: (usize, usize),
+        offset: usize,
+    },
+    /// `fmi2Set*` of `vrs` from the buffers at `offset`.
+    Set {
+        component: usize,
+        ty: BaseType,
+        vrs: (usize, usize),
+        offset: usize,
+    },
+    /// One value from an output's slot to an input's slot.
+    Copy {
+        ty: BaseType,
+        from: usize,
+        to: usize,
+    },
+    /// `n` values from a wide get's region to the batch's usual region.
+    CopyRun {
+        ty: BaseType,
+        from: usize,
+        n: usize,
+        to: usize,
+    },
+    /// Record the row (the observers that want this communication point).
+    Record,
+}
+
+/// An exchange as a flat list of [`Op`]s: the stages' batches, copies and the record point in
+/// the order the algorithm makes them. The loop runs through it without looking at stages,
+/// batches or options.
+#[derive(Debug, Default)]
+struct Program {
+    ops: Vec<Op>,
+    /// The value references of every get and set, one after the other.
+    vrs: Vec<u32>,
+}
+
+impl Program {
+    fn vrs(&mut self, vrs: &[u32]) -> (usize, usize) {
+        let at = self.vrs.len();
+        self.vrs.extend_from_slice(vrs);
+        (at, self.vrs.len())
+    }
+
+    /// The gets of `stage` (with `recording`, the extended ones that also read the recorded
+    /// outputs) and the copies from outputs to inputs.
+    fn gets(&mut self, stage: &Stage, recording: bool) {
         for b in &stage.gets {
-            let s = components[b.component].slave.as_mut();
             match &b.wide {
                 Some(w) if recording => {
-                    get_into(s, b.ty, &w.vrs, buffers, w.offset).map_err(fail(
-                        components,
-                        b.component,
-                        time,
-                    ))?;
-                    buffers.copy_within(b.ty, w.offset, b.vrs.len(), b.offset);
+                    let vrs = self.vrs(&w.vrs);
+                    self.ops.push(Op::Get {
+                        component: b.component,
+                        ty: b.ty,
+                        vrs,
+                        offset: w.offset,
+                    });
+                    self.ops.push(Op::CopyRun {
+                        ty: b.ty,
+                        from: w.offset,
+                        n: b.vrs.len(),
+                        to: b.offset,
+                    });
                 }
-                _ => get_into(s, b.ty, &b.vrs, buffers, b.offset).map_err(fail(
-                    components,
-                    b.component,
-                    time,
-                ))?,
+                _ => {
+                    let vrs = self.vrs(&b.vrs);
+                    self.ops.push(Op::Get {
+                        component: b.component,
+                        ty: b.ty,
+                        vrs,
+                        offset: b.offset,
+                    });
+                }
             }
         }
         for &(ty, from, to) in &stage.copies {
-            match ty {
-                BaseType::Real => buffers.real[to] = buffers.real[from],
-                BaseType::Integer => buffers.integer[to] = buffers.integer[from],
-                BaseType::Boolean => buffers.boolean[to] = buffers.boolean[from],
-                BaseType::String => {}
+            self.ops.push(Op::Copy { ty, from, to });
+        }
+    }
+
+    /// The sets of `stage`.
+    fn sets(&mut self, stage: &Stage) {
+        for b in &stage.sets {
+            let vrs = self.vrs(&b.vrs);
+            self.ops.push(Op::Set {
+                component: b.component,
+                ty: b.ty,
+                vrs,
+                offset: b.offset,
+            });
+        }
+    }
+
+    /// Gauss–Seidel: every stage's gets then sets, in order; then the row if `recording`.
+    fn staged(stages: &[Stage], recording: bool) -> Program {
+        let mut p = Program::default();
+        for stage in stages {
+            p.gets(stage, recording);
+            p.sets(stage);
+        }
+        if recording {
+            p.ops.push(Op::Record);
+        }
+        p
+    }
+
+    /// Jacobi: every get, the row if `recording`, then every set.
+    fn jacobi(stage: &Stage, recording: bool) -> Program {
+        let mut p = Program::default();
+        p.gets(stage, recording);
+        if recording {
+            p.ops.push(Op::Record);
+        }
+        p.sets(stage);
+        p
+    }
+}
+
+/// The master's exchanges: at initialization, and at a communication point with and without a
+/// recorded row.
+#[derive(Debug)]
+struct Programs {
+    init: Program,
+    step: Program,
+    step_recording: Program,
+}
+
+impl Programs {
+    /// From the initialization (and Gauss–Seidel) stages and the Jacobi stage, if chosen.
+    fn compile(stages: &[Stage], jacobi: Option<&Stage>) -> Programs {
+        let (step, step_recording) = match jacobi {
+            None => (
+                Program::staged(stages, false),
+                Program::staged(stages, true),
+            ),
+            Some(j) => (Program::jacobi(j, false), Program::jacobi(j, true)),
+        };
+        Programs {
+            init: Program::staged(stages, false),
+            step,
+            step_recording,
+        }
+    }
+}
+
+/// What the stepping loop works on: the master's plan, borrowed apart from its components
+/// (which the [`Ports`] hold).
+struct Plan<'a> {
+    programs: &'a Programs,
+    record: &'a mut RecordPlan,
+    buffers: &'a mut Buffers,
+}
+
+impl Plan<'_> {
+    /// Run `program` at communication point k (t_k = `time`).
+    fn execute<P: Ports>(
+        &mut self,
+        program: &Program,
+        ports: &mut P,
+        k: u64,
+        time: f64,
+        observers: &mut [&mut dyn Observer],
+    ) -> Result<(), Stop<P::Error>> {
+        for op in &program.ops {
+            match *op {
+                Op::Get {
+                    component,
+                    ty,
+                    vrs: (a, b),
+                    offset,
+                } => ports
+                    .get(component, ty, &program.vrs[a..b], self.buffers, offset)
+                    .map_err(stop(component, time))?,
+                Op::Set {
+                    component,
+                    ty,
+                    vrs: (a, b),
+                    offset,
+                } => ports
+                    .set(component, ty, &program.vrs[a..b], self.buffers, offset)
+                    .map_err(stop(component, time))?,
+                Op::Copy { ty, from, to } => {
+                    let b = &mut *self.buffers;
+                    match ty {
+                        BaseType::Real => b.real[to] = b.real[from],
+                        BaseType::Integer => b.integer[to] = b.integer[from],
+                        BaseType::Boolean => b.boolean[to] = b.boolean[from],
+                        BaseType::String => {}
+                    }
+                }
+                Op::CopyRun { ty, from, n, to } => self.buffers.copy_within(ty, from, n, to),
+                Op::Record => self.record(ports, k, time, observers)?,
             }
         }
+        Ok(())
     }
-    if sets {
-        for b in &stage.sets {
-            let s = &mut components[b.component].slave;
-            let n = b.vrs.len();
-            let r = match b.ty {
-                BaseType::Real => s.set_real(&b.vrs, &buffers.real[b.offset..b.offset + n]),
-                BaseType::Integer => {
-                    s.set_integer(&b.vrs, &buffers.integer[b.offset..b.offset + n])
-                }
-                BaseType::Boolean => {
-                    s.set_boolean(&b.vrs, &buffers.boolean[b.offset..b.offset + n])
-                }
-                BaseType::String => Ok(()),
-            };
-            r.map_err(fail(components, b.component, time))?;
+
+    /// Record row k for the observers that want it.
+    fn record<P: Ports>(
+        &mut self,
+        ports: &mut P,
+        k: u64,
+        time: f64,
+        observers: &mut [&mut dyn Observer],
+    ) -> Result<(), Stop<P::Error>> {
+        let plan = &mut *self.record;
+        for b in &plan.batches {
+            ports
+                .get(b.component, b.ty, &b.vrs, &mut plan.buffers, b.offset)
+                .map_err(stop(b.component, time))?;
         }
+        if let Some(at) = &plan.all_exchanged_reals {
+            // The common case: every column a Real the exchange read. One load per column.
+            let real = &self.buffers.real;
+            for (slot, &i) in plan.row.iter_mut().zip(at) {
+                *slot = real[i];
+            }
+        } else {
+            plan.assemble_row(self.buffers);
+        }
+        for o in observers.iter_mut() {
+            if o.wants(k) {
+                o.record(k, time, &plan.row)?;
+            }
+        }
+        Ok(())
     }
-    Ok(())
+
+    /// Propagate the connections at t_k and record row k if an observer wants it.
+    fn communicate<P: Ports>(
+        &mut self,
+        ports: &mut P,
+        k: u64,
+        time: f64,
+        observers: &mut [&mut dyn Observer],
+    ) -> Result<(), Stop<P::Error>> {
+        let programs = self.programs;
+        let program = if observers.iter().any(|o| o.wants(k)) {
+            &programs.step_recording
+        } else {
+            &programs.step
+        };
+        self.execute(program, ports, k, time, observers)
+    }
+
+    /// The N communication steps and the final exchange at t_end.
+    fn step<P: Ports>(
+        &mut self,
+        ports: &mut P,
+        grid: &Grid,
+        observers: &mut [&mut dyn Observer],
+    ) -> Result<(), Stop<P::Error>> {
+        let h = grid.step;
+        for k in 0..grid.steps {
+            let t = grid.time(k);
+            self.communicate(ports, k, t, observers)?;
+            for c in 0..ports.count() {
+                ports.do_step(c, t, h).map_err(stop(c, t))?;
+            }
+            for o in observers.iter_mut() {
+                o.step_done(k);
+            }
+        }
+        self.communicate(ports, grid.steps, grid.end(), observers)
+    }
 }
 
 impl Master {
@@ -1120,7 +1324,7 @@ impl Master {
 
     /// Number of Gauss–Seidel stages (connections exchanged together).
     pub fn stage_count(&self) -> usize {
-        self.stages.len()
+        self.stage_count
     }
 
     /// The index of the component named `name`.
@@ -1223,89 +1427,8 @@ impl Master {
         })
     }
 
-    fn record(
-        &mut self,
-        k: u64,
-        time: f64,
-        observers: &mut [&mut dyn Observer],
-    ) -> Result<(), MasterError> {
-        if !observers.iter().any(|o| o.wants(k)) {
-            return Ok(());
-        }
-        let plan = &mut self.record;
-        for b in &plan.batches {
-            let s = self.components[b.component].slave.as_mut();
-            get_into(s, b.ty, &b.vrs, &mut plan.buffers, b.offset).map_err(fail(
-                &self.components,
-                b.component,
-                time,
-            ))?;
-        }
-        if let Some(at) = &plan.all_exchanged_reals {
-            // The common case: every column a Real the exchange read. One load per column.
-            let real = &self.buffers.real;
-            for (slot, &i) in plan.row.iter_mut().zip(at) {
-                *slot = real[i];
-            }
-        } else {
-            plan.assemble_row(&self.buffers);
-        }
-        for o in observers.iter_mut() {
-            if o.wants(k) {
-                o.record(k, time, &plan.row)?;
-            }
-        }
-        Ok(())
-    }
-
-    /// Propagate the connections at t_k and record row k (order per algorithm).
-    fn communicate(
-        &mut self,
-        k: u64,
-        time: f64,
-        observers: &mut [&mut dyn Observer],
-    ) -> Result<(), MasterError> {
-        let recording = observers.iter().any(|o| o.wants(k));
-        match &self.jacobi {
-            None => {
-                for stage in &self.stages {
-                    exchange(
-                        &mut self.components,
-                        &mut self.buffers,
-                        stage,
-                        time,
-                        true,
-                        true,
-                        recording,
-                    )?;
-                }
-                self.record(k, time, observers)
-            }
-            Some(stage) => {
-                exchange(
-                    &mut self.components,
-                    &mut self.buffers,
-                    stage,
-                    time,
-                    true,
-                    false,
-                    recording,
-                )?;
-                self.record(k, time, observers)?;
-                let stage = self.jacobi.as_ref().expect("jacobi stage");
-                exchange(
-                    &mut self.components,
-                    &mut self.buffers,
-                    stage,
-                    time,
-                    false,
-                    true,
-                    false,
-                )
-            }
-        }
-    }
-
+    /// The run after `o.start`: initialization, the stepping loop, `fmi2Terminate`. Returns
+    /// the loop's wall time.
     fn run_inner(
         &mut self,
         experiment: &Experiment,
@@ -1313,11 +1436,11 @@ impl Master {
         observers: &mut [&mut dyn Observer],
     ) -> Result<Duration, MasterError> {
         let t0 = grid.start;
-        let stop = grid.end();
+        let stop_time = grid.end();
         for c in 0..self.components.len() {
             self.components[c]
                 .slave
-                .setup_experiment(t0, Some(stop), experiment.tolerance)
+                .setup_experiment(t0, Some(stop_time), experiment.tolerance)
                 .map_err(fail(&self.components, c, t0))?;
         }
         for (c, vr, value) in &self.start_values {
@@ -1345,47 +1468,78 @@ impl Master {
                 .enter_initialization_mode()
                 .map_err(fail(&self.components, c, t0))?;
         }
-        for stage in &self.stages {
-            exchange(
-                &mut self.components,
-                &mut self.buffers,
-                stage,
-                t0,
-                true,
-                true,
-                false,
-            )?;
-        }
+        let mut plan = Plan {
+            programs: &self.programs,
+            record: &mut self.record,
+            buffers: &mut self.buffers,
+        };
+        plan.execute(
+            &self.programs.init,
+            &mut TraitPorts(&mut self.components),
+            0,
+            t0,
+            &mut [],
+        )
+        .map_err(|s| self.stopped(s, |_, e| e))?;
         for c in 0..self.components.len() {
             self.components[c]
                 .slave
                 .exit_initialization_mode()
                 .map_err(fail(&self.components, c, t0))?;
         }
-        let h = grid.step;
         let loop_started = Instant::now();
-        for k in 0..grid.steps {
-            let t = grid.time(k);
-            self.communicate(k, t, observers)?;
-            for c in 0..self.components.len() {
-                self.components[c]
-                    .slave
-                    .do_step(t, h)
-                    .map_err(fail(&self.components, c, t))?;
+        let mut plan = Plan {
+            programs: &self.programs,
+            record: &mut self.record,
+            buffers: &mut self.buffers,
+        };
+        // Straight to the FMUs' C functions when every component is an FMU; through the
+        // `Slave` trait otherwise.
+        let direct: Option<Vec<_>> = self
+            .components
+            .iter_mut()
+            .map(|c| c.slave.step_calls())
+            .collect();
+        match direct {
+            Some(calls) => {
+                let stepped = plan.step(&mut DirectPorts(calls), grid, observers);
+                stepped.map_err(|s| self.stopped(s, |c, e| c.slave.step_error(e)))?
             }
-            for o in observers.iter_mut() {
-                o.step_done(k);
+            None => {
+                let stepped = plan.step(&mut TraitPorts(&mut self.components), grid, observers);
+                stepped.map_err(|s| self.stopped(s, |_, e| e))?
             }
         }
-        self.communicate(grid.steps, stop, observers)?;
         let loop_time = loop_started.elapsed();
-        self.last_time = stop;
+        self.last_time = stop_time;
         for c in 0..self.components.len() {
             self.components[c]
                 .slave
                 .terminate()
-                .map_err(fail(&self.components, c, stop))?;
+                .map_err(fail(&self.components, c, stop_time))?;
         }
         Ok(loop_time)
+    }
+
+    /// The error of a loop that stopped early; `explain` makes a [`SlaveError`] of a call's
+    /// error (the [`Ports`]' own kind).
+    #[cold]
+    fn stopped<E>(
+        &self,
+        stop: Stop<E>,
+        explain: impl FnOnce(&Component, E) -> SlaveError,
+    ) -> MasterError {
+        match stop {
+            Stop::Call {
+                component,
+                time,
+                error,
+            } => MasterError::Slave {
+                component: self.components[component].name.clone(),
+                time,
+                error: explain(&self.components[component], error),
+            },
+            Stop::Master(e) => e,
+        }
     }
 }

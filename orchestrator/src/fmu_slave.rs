@@ -1,7 +1,9 @@
 //! [`FmuSlave`]: the [`Slave`] trait over an FMI 2.0 co-simulation instance of
 //! [`fmi2::import`].
 
-use fmi2::import::{ErrorStatus, FmiError, Fmu, FmuState, ImportError, Instance};
+use fmi2::import::{
+    ErrorStatus, FmiError, Fmu, FmuState, ImportError, Instance, StepCalls, StepFailure,
+};
 
 use crate::slave::{FailStatus, ModelInfo, Slave, SlaveError, SlaveResult};
 
@@ -126,6 +128,14 @@ impl Slave for FmuSlave {
 
     fn set_string(&mut self, vrs: &[u32], values: &[&str]) -> SlaveResult {
         ok(self.instance.set_string(vrs, values))
+    }
+
+    fn step_calls(&mut self) -> Option<StepCalls<'_>> {
+        Some(self.instance.step_calls())
+    }
+
+    fn step_error(&self, failure: StepFailure) -> SlaveError {
+        slave_error(self.instance.step_error(failure))
     }
 
     fn save_state(&mut self) -> SlaveResult<usize> {

@@ -8,6 +8,7 @@
 //! | [`fmu_slave`] | [`FmuSlave`](fmu_slave::FmuSlave): a `Slave` over an FMU instance of [`fmi2::import`] |
 //! | [`mock`] | in-process slaves given by closures, for tests |
 //! | [`algorithm`] | the fixed-step master of DESIGN §5: [`SystemBuilder`](algorithm::SystemBuilder) → [`Master`](algorithm::Master); Gauss–Seidel ordered by feedthrough (algebraic loops reported) or Jacobi; integer-step time |
+//! | `ports` | how the master's loop reaches the slaves: through the `Slave` trait, or when every component is an FMU, straight to the FMUs' C functions ([`fmi2::import::StepCalls`]) |
 //! | [`observer`] | what watches a run ([`Observer`](observer::Observer)) |
 //! | [`results`] | the CSV writer and the in-memory [`TimeSeries`](results::TimeSeries) |
 //! | [`ssp`] | SSP 1.0 systems: read a `.ssp`/`.ssd`, [`pack_ssp`](ssp::pack_ssp) |
@@ -57,6 +58,7 @@ pub mod metrics;
 pub mod mock;
 pub mod observer;
 pub mod plots;
+mod ports;
 pub mod results;
 pub mod slave;
 pub mod ssp;

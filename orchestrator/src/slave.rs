@@ -12,6 +12,7 @@
 
 use std::fmt;
 
+use fmi2::import::{StepCalls, StepFailure};
 use fmi2::model_description::{
     BaseType, Causality, DefaultExperiment, Initial, ModelDescription, Variability, VariableType,
     read::effective_initial,
@@ -385,6 +386,30 @@ pub trait Slave {
     /// `fmi2FreeFMUstate` of a handle from [`save_state`](Self::save_state).
     fn release_state(&mut self, _state: usize) -> SlaveResult {
         Ok(())
+    }
+
+    /// The per-step calls as bare C calls, if this slave is an FMU instance. When every
+    /// component has them the master's stepping loop calls them directly instead of the
+    /// methods above (the same FMI calls, without a `Result` conversion per layer; see
+    /// [`StepCalls`]). The default: `None`.
+    fn step_calls(&mut self) -> Option<StepCalls<'_>> {
+        None
+    }
+
+    /// The error of a failed call of [`step_calls`](Self::step_calls), as the trait method
+    /// would have reported it.
+    fn step_error(&self, failure: StepFailure) -> SlaveError {
+        SlaveError::new(
+            failure.call.function(),
+            match failure.code {
+                Some(2) => FailStatus::Discard,
+                Some(3) => FailStatus::Error,
+                Some(4) => FailStatus::Fatal,
+                Some(_) => FailStatus::Other,
+                None => FailStatus::NotCalled,
+            },
+            "",
+        )
     }
 
     /// Set one value of any type (used for start values and overrides, not per step).

@@ -1,10 +1,13 @@
-//! The [`FmuSlave`] adapter on the real packaged plant FMU (`cargo xtask fmu` first).
+//! The [`FmuSlave`] adapter on the real packaged FMUs (`cargo xtask fmu` first), and the
+//! master's direct path to them against its trait path.
 
 use std::path::{Path, PathBuf};
 
 use fmi2::import::Fmu;
+use orchestrator::algorithm::{Algorithm, Experiment, Master, MasterError, SystemBuilder};
 use orchestrator::fmu_slave::FmuSlave;
-use orchestrator::slave::{FailStatus, Slave};
+use orchestrator::results::TimeSeries;
+use orchestrator::slave::{FailStatus, ModelInfo, Slave, SlaveResult, Value};
 
 fn plant_fmu() -> PathBuf {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/fmu/HelicopterPlant.fmu");
@@ -62,4 +65,155 @@ fn saved_states_restore_bit_identical_trajectories_and_errors_carry_the_log() {
     assert_eq!(e.status, FailStatus::Error);
     assert!(!e.log.is_empty(), "the FMU's message is quoted: {e}");
     assert!(e.to_string().contains("fmi2DoStep"), "{e}");
+}
+
+fn controller_fmu() -> PathBuf {
+    plant_fmu().with_file_name("LearningController.fmu")
+}
+
+/// An [`FmuSlave`] the master sees only through the [`Slave`] methods (no `step_calls`), so
+/// the stepping loop takes its trait path instead of calling the FMU's C functions directly.
+struct TraitOnly(FmuSlave);
+
+impl Slave for TraitOnly {
+    fn model_info(&self) -> &ModelInfo {
+        self.0.model_info()
+    }
+    fn setup_experiment(&mut self, start: f64, stop: Option<f64>, tol: Option<f64>) -> SlaveResult {
+        self.0.setup_experiment(start, stop, tol)
+    }
+    fn enter_initialization_mode(&mut self) -> SlaveResult {
+        self.0.enter_initialization_mode()
+    }
+    fn exit_initialization_mode(&mut self) -> SlaveResult {
+        self.0.exit_initialization_mode()
+    }
+    fn do_step(&mut self, t: f64, h: f64) -> SlaveResult {
+        self.0.do_step(t, h)
+    }
+    fn terminate(&mut self) -> SlaveResult {
+        self.0.terminate()
+    }
+    fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> SlaveResult {
+        self.0.get_real(vrs, values)
+    }
+    fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> SlaveResult {
+        self.0.get_integer(vrs, values)
+    }
+    fn get_boolean(&mut self, vrs: &[u32], values: &mut [bool]) -> SlaveResult {
+        self.0.get_boolean(vrs, values)
+    }
+    fn get_string(&mut self, vrs: &[u32], values: &mut [String]) -> SlaveResult {
+        self.0.get_string(vrs, values)
+    }
+    fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> SlaveResult {
+        self.0.set_real(vrs, values)
+    }
+    fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> SlaveResult {
+        self.0.set_integer(vrs, values)
+    }
+    fn set_boolean(&mut self, vrs: &[u32], values: &[bool]) -> SlaveResult {
+        self.0.set_boolean(vrs, values)
+    }
+    fn set_string(&mut self, vrs: &[u32], values: &[&str]) -> SlaveResult {
+        self.0.set_string(vrs, values)
+    }
+}
+
+/// The helicopter loop with the packaged FMUs, seen directly (`trait_only` false) or only
+/// through the trait, with `plant_starts` applied to the plant.
+fn helicopter(trait_only: bool, algorithm: Algorithm, plant_starts: &[(&str, Value)]) -> Master {
+    let plant = Fmu::open(plant_fmu()).unwrap();
+    let controller = Fmu::open(controller_fmu()).unwrap();
+    let wrap = |s: FmuSlave| -> Box<dyn Slave> {
+        if trait_only {
+            Box::new(TraitOnly(s))
+        } else {
+            Box::new(s)
+        }
+    };
+    let mut sys = SystemBuilder::new();
+    sys.add_component(
+        "plant",
+        wrap(FmuSlave::new(&plant, "plant", false).unwrap()),
+    )
+    .unwrap();
+    let c = FmuSlave::new(&controller, "controller", false).unwrap();
+    sys.add_component("controller", wrap(c)).unwrap();
+    for x in ["theta", "psi", "dtheta", "dpsi"] {
+        sys.connect("plant", x, "controller", x).unwrap();
+    }
+    for u in ["Vp", "Vy"] {
+        sys.connect("controller", u, "plant", u).unwrap();
+    }
+    for (name, value) in plant_starts {
+        sys.set_start("plant", name, value.clone()).unwrap();
+    }
+    sys.build(algorithm).unwrap()
+}
+
+const EXPERIMENT: Experiment = Experiment {
+    start: 0.0,
+    stop: 0.3,
+    step: 1e-3,
+    tolerance: None,
+};
+
+#[test]
+fn the_direct_fmu_path_and_the_trait_path_give_the_same_bits() {
+    for algorithm in [Algorithm::GaussSeidel, Algorithm::Jacobi] {
+        let run = |trait_only: bool| {
+            let mut every = TimeSeries::new();
+            let mut third = TimeSeries::every(3);
+            helicopter(trait_only, algorithm, &[])
+                .run(&EXPERIMENT, &mut [&mut every, &mut third])
+                .unwrap();
+            (every, third)
+        };
+        let (direct, trait_path) = (run(false), run(true));
+        for (d, t) in [(&direct.0, &trait_path.0), (&direct.1, &trait_path.1)] {
+            assert_eq!(d.labels, t.labels);
+            assert_eq!(d.steps, t.steps);
+            for label in &d.labels {
+                let (a, b) = (d.column(label).unwrap(), t.column(label).unwrap());
+                let same = a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits());
+                assert!(same, "{algorithm}: {label} differs");
+            }
+        }
+        assert_eq!(direct.0.steps.len(), 301);
+        assert!(direct.0.column("plant.theta").unwrap()[300] != 0.0);
+    }
+}
+
+#[test]
+fn a_failing_step_reads_the_same_on_the_direct_path_and_the_trait_path() {
+    let starts = [("max_internal_steps", Value::Integer(1))];
+    let fail = |trait_only: bool| {
+        let mut series = TimeSeries::new();
+        helicopter(trait_only, Algorithm::GaussSeidel, &starts)
+            .run(&EXPERIMENT, &mut [&mut series])
+            .unwrap_err()
+    };
+    let (direct, trait_path) = (fail(false), fail(true));
+    let MasterError::Slave {
+        component,
+        error,
+        time,
+    } = &direct
+    else {
+        panic!("{direct:?}")
+    };
+    assert_eq!((component.as_str(), *time), ("plant", 0.0));
+    assert_eq!(
+        (error.function, error.status),
+        ("fmi2DoStep", FailStatus::Discard)
+    );
+    assert!(
+        error
+            .log
+            .iter()
+            .any(|l| l.contains("max_internal_steps = 1")),
+        "{direct}"
+    );
+    assert_eq!(direct.to_string(), trait_path.to_string());
 }

@@ -88,6 +88,10 @@ fn bool_to_fmi(b: bool) -> fmi2Boolean {
     b as fmi2Boolean
 }
 
+/// Why a call was refused without calling the FMU.
+pub(super) const NOT_CALLED_AFTER_FATAL: &str =
+    "not called: an earlier call into this FMU returned fmi2Fatal";
+
 impl Instance {
     pub(crate) fn instantiate(
         fmu: &Fmu,
@@ -125,11 +129,7 @@ impl Instance {
             log: env.recent(),
         };
         if lib.is_fatal() {
-            return Err(fail(
-                "not called: an earlier call into this FMU returned fmi2Fatal".into(),
-                &env,
-            )
-            .into());
+            return Err(fail(NOT_CALLED_AFTER_FATAL.into(), &env).into());
         }
         if lib.instance_created() > 0 && only_once {
             lib.instance_dropped();
@@ -191,18 +191,29 @@ impl Instance {
     #[inline]
     fn guard(&self, function: &'static str) -> Result<(), FmiError> {
         if self.lib.is_fatal() {
-            Err(self.not_called(
-                function,
-                ErrorStatus::Fatal,
-                "not called: an earlier call into this FMU returned fmi2Fatal",
-            ))
+            Err(self.not_called(function, ErrorStatus::Fatal, NOT_CALLED_AFTER_FATAL))
         } else {
             Ok(())
         }
     }
 
+    /// The raw component pointer (valid while `self` lives).
+    pub(super) fn component(&self) -> fmi2Component {
+        self.component
+    }
+
+    /// The library this instance was made by.
+    pub(super) fn library(&self) -> &Library {
+        &self.lib
+    }
+
     #[cold]
-    fn not_called(&self, function: &'static str, status: ErrorStatus, why: &str) -> FmiError {
+    pub(super) fn not_called(
+        &self,
+        function: &'static str,
+        status: ErrorStatus,
+        why: &str,
+    ) -> FmiError {
         FmiError {
             function,
             status,
@@ -223,7 +234,7 @@ impl Instance {
 
     #[cold]
     #[inline(never)]
-    fn failure(&self, function: &'static str, code: StatusCode) -> FmiError {
+    pub(super) fn failure(&self, function: &'static str, code: StatusCode) -> FmiError {
         let status = ErrorStatus::from_code(code);
         if status == ErrorStatus::Fatal {
             self.lib.set_fatal();

@@ -22,6 +22,7 @@
 //! - [`archive`]: extraction into a private temporary directory (or use of a directory).
 //! - [`library`]: the shared library and its resolved functions.
 //! - [`Instance`]: one instance; FMI errors are [`FmiError`]s quoting the FMU's last log lines.
+//! - [`StepCalls`]: an instance's per-step calls as bare C calls, for a master's inner loop.
 //! - Logging: FMU messages go to the `log` crate (target `"fmu"`) and a per-instance ring
 //!   buffer ([`LogRecord`]).
 
@@ -30,6 +31,7 @@ mod error;
 mod instance;
 pub mod library;
 mod logger;
+mod step_calls;
 
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
@@ -39,6 +41,7 @@ pub use error::{ErrorStatus, FmiError, ImportError, Status};
 pub use instance::{FmuState, Instance};
 pub use library::Library;
 pub use logger::{LOG_RING_CAPACITY, LogRecord, status_name};
+pub use step_calls::{StepCall, StepCalls, StepFailure};
 
 use crate::model_description::{self, ModelDescription, ScalarVariable};
 
