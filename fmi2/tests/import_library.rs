@@ -479,6 +479,19 @@ fn step_calls_move_the_same_values_as_the_safe_methods() {
     bare.step_calls().set_boolean(&many, &[true; 150]).unwrap();
     bare.step_calls().get_boolean(&many, &mut out).unwrap();
     assert!(out.iter().all(|&b| b));
+    // The safe methods convert the same way (on the stack, no allocation per call).
+    safe.set_boolean(&many, &[true; 150]).unwrap();
+    let mut out = vec![false; 150];
+    assert_eq!(safe.get_boolean(&many, &mut out).unwrap(), Status::Ok);
+    assert!(out.iter().all(|&b| b));
+    let mut bad = many.clone();
+    bad[100] = 5;
+    expect_error(
+        safe.get_boolean(&bad, &mut out),
+        "fmi2GetBoolean",
+        ErrorStatus::Error,
+        "unknown value reference 5",
+    );
 }
 
 #[test]

@@ -12,6 +12,7 @@ use super::Fmu;
 use super::error::{ErrorStatus, FmiError, ImportError, Status};
 use super::library::{Library, StatusCode, allocate_memory, free_memory};
 use super::logger::{LogRecord, LoggerEnv, fmi2rs_import_logger, status_from_code};
+use super::step_calls::{get_booleans, set_booleans};
 
 /// A saved FMU state (`fmi2FMUstate`), obtained from [`Instance::get_fmu_state`] or
 /// [`Instance::deserialize_fmu_state`].
@@ -484,21 +485,10 @@ impl Instance {
         const F: &str = "fmi2GetBoolean";
         assert_eq!(vrs.len(), out.len(), "{F}: vrs and out differ in length");
         self.guard(F)?;
-        let mut raw: Vec<fmi2Boolean> = vec![0; vrs.len()];
-        // SAFETY: the component is live; `vrs` and `raw` are valid for `vrs.len()` elements.
-        let code = unsafe {
-            (self.lib.functions().get_boolean)(
-                self.component,
-                vrs.as_ptr(),
-                vrs.len(),
-                raw.as_mut_ptr(),
-            )
-        };
-        let status = self.check(F, code)?;
-        for (o, r) in out.iter_mut().zip(&raw) {
-            *o = *r != 0;
-        }
-        Ok(status)
+        // SAFETY: the component is live; `vrs` and `out` have equal lengths.
+        let code =
+            unsafe { get_booleans(self.lib.functions().get_boolean, self.component, vrs, out) };
+        self.check(F, code)
     }
 
     /// `fmi2SetBoolean`.
@@ -513,14 +503,13 @@ impl Instance {
             "{F}: vrs and values differ in length"
         );
         self.guard(F)?;
-        let raw: Vec<fmi2Boolean> = values.iter().map(|&b| bool_to_fmi(b)).collect();
-        // SAFETY: the component is live; `vrs` and `raw` are valid for `vrs.len()` elements.
+        // SAFETY: the component is live; `vrs` and `values` have equal lengths.
         let code = unsafe {
-            (self.lib.functions().set_boolean)(
+            set_booleans(
+                self.lib.functions().set_boolean,
                 self.component,
-                vrs.as_ptr(),
-                vrs.len(),
-                raw.as_ptr(),
+                vrs,
+                values,
             )
         };
         self.check(F, code)

@@ -65,6 +65,59 @@ pub struct StepFailure {
 /// passed in several calls of this many values).
 const BOOLEAN_CHUNK: usize = 64;
 
+/// `fmi2GetBoolean` of `vrs` into `out` (equal lengths) through a buffer on the stack, in
+/// calls of at most [`BOOLEAN_CHUNK`] values; the first status other than OK or Warning ends it.
+///
+/// # Safety
+/// `component` must be a live instance of the library `get` comes from.
+pub(super) unsafe fn get_booleans(
+    get: GetFn<fmi2Boolean>,
+    component: fmi2Component,
+    vrs: &[u32],
+    out: &mut [bool],
+) -> StatusCode {
+    let mut raw: [fmi2Boolean; BOOLEAN_CHUNK] = [0; BOOLEAN_CHUNK];
+    let mut code = 0;
+    for (vrs, out) in vrs.chunks(BOOLEAN_CHUNK).zip(out.chunks_mut(BOOLEAN_CHUNK)) {
+        // SAFETY: per the contract; `raw` holds at least `vrs.len()` elements.
+        let c = unsafe { get(component, vrs.as_ptr(), vrs.len(), raw.as_mut_ptr()) };
+        if c != 0 && c != 1 {
+            return c;
+        }
+        code = code.max(c);
+        for (o, r) in out.iter_mut().zip(&raw) {
+            *o = *r != 0;
+        }
+    }
+    code
+}
+
+/// `fmi2SetBoolean` of `vrs` to `values` (equal lengths), like [`get_booleans`].
+///
+/// # Safety
+/// `component` must be a live instance of the library `set` comes from.
+pub(super) unsafe fn set_booleans(
+    set: SetFn<fmi2Boolean>,
+    component: fmi2Component,
+    vrs: &[u32],
+    values: &[bool],
+) -> StatusCode {
+    let mut raw: [fmi2Boolean; BOOLEAN_CHUNK] = [0; BOOLEAN_CHUNK];
+    let mut code = 0;
+    for (vrs, values) in vrs.chunks(BOOLEAN_CHUNK).zip(values.chunks(BOOLEAN_CHUNK)) {
+        for (r, v) in raw.iter_mut().zip(values) {
+            *r = fmi2Boolean::from(*v);
+        }
+        // SAFETY: per the contract; `raw` holds at least `vrs.len()` elements.
+        let c = unsafe { set(component, vrs.as_ptr(), vrs.len(), raw.as_ptr()) };
+        if c != 0 && c != 1 {
+            return c;
+        }
+        code = code.max(c);
+    }
+    code
+}
+
 /// The per-step FMI functions of one [`Instance`] (`fmi2Get*`/`fmi2Set*` of the numeric types,
 /// `fmi2DoStep`), bound to it. Made by [`Instance::step_calls`], which borrows the instance
 /// mutably: while this exists the instance is alive and nothing else calls it.
@@ -178,19 +231,10 @@ impl<'a> StepCalls<'a> {
     /// If `vrs` and `out` differ in length.
     pub fn get_boolean(&self, vrs: &[u32], out: &mut [bool]) -> Result<(), StepFailure> {
         assert_eq!(vrs.len(), out.len(), "fmi2GetBoolean: vrs and out differ");
-        let mut raw: [fmi2Boolean; BOOLEAN_CHUNK] = [0; BOOLEAN_CHUNK];
-        for (vrs, out) in vrs.chunks(BOOLEAN_CHUNK).zip(out.chunks_mut(BOOLEAN_CHUNK)) {
-            self.callable(StepCall::GetBoolean)?;
-            // SAFETY: as in `get_real`; `raw` holds at least `vrs.len()` elements.
-            let code = unsafe {
-                (self.get_boolean)(self.component, vrs.as_ptr(), vrs.len(), raw.as_mut_ptr())
-            };
-            self.status(StepCall::GetBoolean, code)?;
-            for (o, r) in out.iter_mut().zip(&raw) {
-                *o = *r != 0;
-            }
-        }
-        Ok(())
+        self.callable(StepCall::GetBoolean)?;
+        // SAFETY: the component is live (the instance is borrowed for 'a).
+        let code = unsafe { get_booleans(self.get_boolean, self.component, vrs, out) };
+        self.status(StepCall::GetBoolean, code)
     }
 
     /// `fmi2SetReal`.
@@ -239,19 +283,10 @@ impl<'a> StepCalls<'a> {
             values.len(),
             "fmi2SetBoolean: vrs and values differ"
         );
-        let mut raw: [fmi2Boolean; BOOLEAN_CHUNK] = [0; BOOLEAN_CHUNK];
-        for (vrs, values) in vrs.chunks(BOOLEAN_CHUNK).zip(values.chunks(BOOLEAN_CHUNK)) {
-            for (r, v) in raw.iter_mut().zip(values) {
-                *r = fmi2Boolean::from(*v);
-            }
-            self.callable(StepCall::SetBoolean)?;
-            // SAFETY: as in `get_real`; `raw` holds at least `vrs.len()` elements.
-            let code = unsafe {
-                (self.set_boolean)(self.component, vrs.as_ptr(), vrs.len(), raw.as_ptr())
-            };
-            self.status(StepCall::SetBoolean, code)?;
-        }
-        Ok(())
+        self.callable(StepCall::SetBoolean)?;
+        // SAFETY: the component is live (the instance is borrowed for 'a).
+        let code = unsafe { set_booleans(self.set_boolean, self.component, vrs, values) };
+        self.status(StepCall::SetBoolean, code)
     }
 
     /// `fmi2DoStep(t, h, noSetFMUStatePriorToCurrentPoint = true)`.
