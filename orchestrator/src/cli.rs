@@ -502,7 +502,8 @@ pub fn run(a: &RunArgs) -> Result<RunReport> {
                 .with_context(|| format!("cannot write {}", a.output.display()))?,
         )
     };
-    let mut progress = Progress::new("run", progress_enabled());
+    let show_progress = progress_enabled();
+    let mut progress = Progress::new("run", show_progress);
     log::info!(
         "{}: t = {} … {} s, h = {} s, {} algorithm",
         a.path.display(),
@@ -511,7 +512,12 @@ pub fn run(a: &RunArgs) -> Result<RunReport> {
         exp.step,
         master.algorithm()
     );
-    let result = master.run(&exp, &mut [&mut *csv, &mut progress]);
+    // Without a bar, no observer that would only be asked every step whether to draw one.
+    let result = if show_progress {
+        master.run(&exp, &mut [&mut *csv, &mut progress])
+    } else {
+        master.run(&exp, &mut [&mut *csv])
+    };
     match result {
         Ok(summary) => {
             let total_time = started.elapsed();
