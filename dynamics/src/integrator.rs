@@ -199,9 +199,9 @@ pub enum IntegratorError {
     /// The step needs (or took) more internal steps than
     /// [`IntegratorSettings::max_internal_steps`].
     #[error(
-        "integrating over [{t0}, {t0} + {h}] {} {steps} internal steps, more than \
-         max_internal_steps = {limit}: use a shorter step, a larger max_step or a higher limit",
-        steps_verb(.estimated)
+        "integrating over [{t0}, {t0} + {h}] {}: use a shorter step, a larger max_step or a \
+         higher limit",
+        steps_taken(*.steps, *.limit, *.estimated)
     )]
     TooManySteps {
         /// Start time.
@@ -239,11 +239,13 @@ pub enum IntegratorError {
     },
 }
 
-fn steps_verb(estimated: &bool) -> &'static str {
-    if *estimated {
-        "would take at least"
+fn steps_taken(steps: u64, limit: u64, estimated: bool) -> String {
+    if estimated {
+        format!(
+            "would take at least {steps} internal steps, more than max_internal_steps = {limit}"
+        )
     } else {
-        "took"
+        format!("was not finished after {steps} internal steps (max_internal_steps = {limit})")
     }
 }
 
@@ -922,7 +924,11 @@ mod tests {
             ),
             "{err:?}"
         );
-        assert!(err.to_string().contains("took 50 internal steps"), "{err}");
+        assert!(
+            err.to_string()
+                .contains("was not finished after 50 internal steps (max_internal_steps = 50)"),
+            "{err}"
+        );
         assert_eq!(y, [1.0]);
     }
 
