@@ -251,8 +251,10 @@ pub struct LearningController<M> {
     network: Network,
     n: usize,
     m: usize,
-    committed: ControllerState,
-    tentative: ControllerState,
+    /// Boxed, as is `tentative`: [`commit`](Self::commit) swaps two pointers instead of two
+    /// structs of some 350 bytes.
+    committed: Box<ControllerState>,
+    tentative: Box<ControllerState>,
     tentative_valid: bool,
     scratch: Scratch,
 }
@@ -268,7 +270,7 @@ impl<M: ControlAffine> LearningController<M> {
         let m = model.inputs();
         config.validate(n, m)?;
         network.check(n, config.nc, config.na)?;
-        let committed = ControllerState::initial(n, m, &network);
+        let committed = Box::new(ControllerState::initial(n, m, &network));
         let tentative = committed.clone();
         let scratch = Scratch {
             e: DVector::zeros(n),
@@ -391,8 +393,8 @@ impl<M: ControlAffine> LearningController<M> {
         Ok(())
     }
 
-    /// Makes the last tentative result the committed state (a buffer swap: O(1), no
-    /// allocation).
+    /// Makes the last tentative result the committed state (a swap of the two boxed states:
+    /// O(1), no allocation).
     pub fn commit(&mut self) -> Result<(), ControllerError> {
         if !self.tentative_valid {
             return Err(ControllerError::NothingToCommit);
@@ -527,8 +529,8 @@ impl<M: ControlAffine> LearningController<M> {
         let n = self.n;
         let m = self.m;
         let cfg = &self.config;
-        let c = &self.committed;
-        let s = &mut self.tentative;
+        let c: &ControllerState = &self.committed;
+        let s: &mut ControllerState = &mut self.tentative;
         let sc = &mut self.scratch;
         // X_k straight into the tentative state (step 3 stores it there; on an error the
         // tentative state is dropped), where the model reads it: no scratch copy.
