@@ -4,7 +4,7 @@
 use super::describe::ModelMeta;
 use super::dispatch::{Dispatch, TypedDispatch};
 use super::fmu_state::{self, STATE_TAG, SavedState};
-use super::logger::{Context, Experiment, Logger, Severity};
+use super::logger::{Context, Environment, Experiment, Logger, Severity};
 use super::state::{Call, InstanceState};
 use super::variable::{Access, SetPhase, Variable};
 use super::{Model, ModelError};
@@ -76,11 +76,10 @@ fn wrong_reference<M>(
 pub struct Instance<M: Model> {
     tag: u64,
     meta: &'static ModelMeta<M>,
-    logger: Logger,
+    /// Logger, experiment and resources: what a [`Context`] borrows.
+    env: Environment,
     state: InstanceState,
     time: f64,
-    experiment: Experiment,
-    resources: Option<PathBuf>,
     model: M,
     strings: Vec<CString>,
 }
@@ -92,11 +91,13 @@ impl<M: Model> Instance<M> {
             tag: INSTANCE_TAG,
             meta,
             model: M::new(resources.as_deref()),
-            logger,
+            env: Environment {
+                logger,
+                experiment: Experiment::default(),
+                resources,
+            },
             state: InstanceState::Instantiated,
             time: 0.0,
-            experiment: Experiment::default(),
-            resources,
             strings: Vec::new(),
         }
     }
@@ -113,12 +114,12 @@ impl<M: Model> Instance<M> {
 
     /// The logger (for the ABI layer's trace and failure messages).
     pub fn logger(&self) -> &Logger {
-        &self.logger
+        &self.env.logger
     }
 
     /// The logger, mutably (for `fmi2SetDebugLogging`).
     pub fn logger_mut(&mut self) -> &mut Logger {
-        &mut self.logger
+        &mut self.env.logger
     }
 
     /// The current state.
@@ -171,12 +172,7 @@ impl<M: Model> Instance<M> {
         &mut self,
         f: impl FnOnce(&mut M, &Context) -> Result<R, ModelError>,
     ) -> Result<(R, Severity), Failure> {
-        let ctx = Context::new(
-            &self.logger,
-            self.time,
-            self.experiment,
-            self.resources.as_ref(),
-        );
+        let ctx = Context::new(&self.env, self.time);
         let r = f(&mut self.model, &ctx)?;
         Ok((r, ctx.worst()))
     }
@@ -201,7 +197,7 @@ impl<M: Model> Instance<M> {
                 "fmi2SetupExperiment: stopTime = {stop} is before startTime = {start_time}"
             )));
         }
-        self.experiment = Experiment {
+        self.env.experiment = Experiment {
             tolerance,
             start_time,
             stop_time,
@@ -223,7 +219,7 @@ impl<M: Model> Instance<M> {
         self.check(Call::ExitInitializationMode, "fmi2ExitInitializationMode")?;
         let ((), worst) = self.run_model(|m, ctx| m.exit_initialization_mode(ctx))?;
         self.state = InstanceState::StepComplete;
-        self.logger.log_in(
+        self.env.logger.log_in(
             Severity::Ok,
             "logEvents",
             &format!("initialized at t = {}", self.time),
@@ -241,11 +237,11 @@ impl<M: Model> Instance<M> {
 
     /// `fmi2Reset`: back to Instantiated with the start values (allowed in every state).
     pub fn reset(&mut self) -> CallResult {
-        self.model = M::new(self.resources.as_deref());
+        self.model = M::new(self.env.resources.as_deref());
         self.state = InstanceState::Instantiated;
         self.time = 0.0;
-        self.experiment = Experiment::default();
-        self.logger.log_in(Severity::Ok, "logEvents", "reset");
+        self.env.experiment = Experiment::default();
+        self.env.logger.log_in(Severity::Ok, "logEvents", "reset");
         Ok(Severity::Ok)
     }
 
@@ -432,7 +428,7 @@ impl<M: Model> Instance<M> {
     #[inline(never)]
     fn warn_value(&self, function: &str, vr: u32, value: &dyn std::fmt::Display) {
         let name = &self.meta.variables[vr as usize].name;
-        self.logger.log(
+        self.env.logger.log(
             Severity::Warning,
             &format!("{function}: {name} = {value} is not finite"),
         );
@@ -535,7 +531,7 @@ impl<M: Model> Instance<M> {
             tag: STATE_TAG,
             state: self.state,
             time: self.time,
-            experiment: self.experiment,
+            experiment: self.env.experiment,
             model: self.model.clone(),
         })
     }
@@ -545,7 +541,7 @@ impl<M: Model> Instance<M> {
         self.check(Call::FmuState, "fmi2SetFMUstate")?;
         self.state = s.state;
         self.time = s.time;
-        self.experiment = s.experiment;
+        self.env.experiment = s.experiment;
         self.model = s.model.clone();
         Ok(Severity::Ok)
     }

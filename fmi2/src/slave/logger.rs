@@ -209,56 +209,68 @@ pub struct Experiment {
     pub stop_time: Option<f64>,
 }
 
+/// What an instance lends every [`Context`]: its logger, experiment and resources folder. Kept
+/// together so that a context holds one reference instead of copies of each (a context is
+/// built on every `fmi2DoStep` and before every `fmi2Get*`).
+pub struct Environment {
+    /// The instance's logger.
+    pub logger: Logger,
+    /// The experiment of `fmi2SetupExperiment`.
+    pub experiment: Experiment,
+    /// The FMU's `resources/` folder, if the host passed a usable location.
+    pub resources: Option<PathBuf>,
+}
+
 /// What a model's hooks get from the runtime: the time, the experiment, the resources folder,
 /// and a logger. Messages logged at [`Severity::Warning`] make the FMI call return
 /// `fmi2Warning`.
 pub struct Context<'a> {
-    logger: &'a Logger,
+    env: &'a Environment,
     worst: Cell<Severity>,
     /// The FMU's current time (communication point).
     pub time: f64,
-    /// The experiment of `fmi2SetupExperiment`.
-    pub experiment: Experiment,
-    /// The FMU's `resources/` folder, if the host passed a usable location.
-    pub resources: Option<&'a PathBuf>,
 }
 
 impl<'a> Context<'a> {
-    /// A context for one call.
-    pub fn new(
-        logger: &'a Logger,
-        time: f64,
-        experiment: Experiment,
-        resources: Option<&'a PathBuf>,
-    ) -> Self {
+    /// A context for one call at time `time`.
+    #[inline]
+    pub fn new(env: &'a Environment, time: f64) -> Self {
         Context {
-            logger,
+            env,
             worst: Cell::new(Severity::Ok),
             time,
-            experiment,
-            resources,
         }
+    }
+
+    /// The experiment of `fmi2SetupExperiment`.
+    pub fn experiment(&self) -> &'a Experiment {
+        &self.env.experiment
+    }
+
+    /// The FMU's `resources/` folder, if the host passed a usable location.
+    pub fn resources(&self) -> Option<&'a PathBuf> {
+        self.env.resources.as_ref()
     }
 
     /// Log a warning; the call returns `fmi2Warning`.
     pub fn warning(&self, message: &str) {
         self.note(Severity::Warning);
-        self.logger.log(Severity::Warning, message);
+        self.env.logger.log(Severity::Warning, message);
     }
 
     /// Log a diagnostic message in `logAll` (only with debug logging on).
     pub fn info(&self, message: &str) {
-        self.logger.log_in(Severity::Ok, "logAll", message);
+        self.env.logger.log_in(Severity::Ok, "logAll", message);
     }
 
     /// Log an event message in `logEvents` (only with debug logging on).
     pub fn event(&self, message: &str) {
-        self.logger.log_in(Severity::Ok, "logEvents", message);
+        self.env.logger.log_in(Severity::Ok, "logEvents", message);
     }
 
     /// Whether a debug message in `category` would be delivered (skip formatting otherwise).
     pub fn debug_enabled(&self, category: &str) -> bool {
-        self.logger.would_log(Severity::Ok, category)
+        self.env.logger.would_log(Severity::Ok, category)
     }
 
     fn note(&self, s: Severity) {

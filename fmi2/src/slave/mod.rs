@@ -22,7 +22,7 @@ pub mod variable;
 
 pub use describe::{ModelInfo, ModelMeta};
 pub use instance::Instance;
-pub use logger::{Context, Experiment, Severity};
+pub use logger::{Context, Environment, Experiment, Severity};
 pub use state::InstanceState;
 pub use variable::{Access, SetPhase, Variable};
 
