@@ -72,6 +72,33 @@ fn wrong_reference<M>(
     }
 }
 
+/// `0 < x < ∞` (NaN fails) on the bits: the positive finite non-zero doubles are exactly the
+/// bit patterns `1 ..= f64::MAX.to_bits()`. One subtraction and one comparison; written as
+/// two float comparisons, LLVM makes a longer bit-class test of it.
+#[inline]
+fn positive_finite(x: f64) -> bool {
+    x.to_bits().wrapping_sub(1) < f64::MAX.to_bits()
+}
+
+/// Whether `fmi2DoStep(t, h)` may go ahead at the FMU's time `time`: `h` finite and > 0, `t`
+/// finite, and `|t − time|` not beyond [`TIME_TOLERANCE`] relative to `max(|t|, |time|, 1)`.
+#[inline]
+fn step_accepted(t: f64, h: f64, time: f64) -> bool {
+    let h_ok = positive_finite(h);
+    // Fast accept, what every step of a master on its grid takes: `|t − time| ≤ tolerance`
+    // implies both finite (otherwise the difference is ±inf or NaN) and, as the scale is at
+    // least 1 and rounding is monotonic, `≤ tolerance · scale`. Saves the scale computation.
+    if h_ok && (t - time).abs() <= TIME_TOLERANCE {
+        return true;
+    }
+    // The full rule. (Written as a rejection: with a NaN or infinite `time` the difference
+    // compares false, and such a step has always been accepted.)
+    let t_ok = t.abs() < f64::INFINITY;
+    let scale = t.abs().max(time.abs()).max(1.0);
+    let rejected = !(h_ok && t_ok) || (t - time).abs() > TIME_TOLERANCE * scale;
+    !rejected
+}
+
 /// An FMU instance.
 pub struct Instance<M: Model> {
     tag: u64,
@@ -485,11 +512,7 @@ impl<M: Model> Instance<M> {
     /// `fmi2DoStep` from `t` by `h`.
     pub fn do_step(&mut self, t: f64, h: f64) -> CallResult {
         self.check(Call::DoStep, "fmi2DoStep")?;
-        // Two comparisons each (NaN fails every comparison); the messages are built out of line.
-        let h_ok = h > 0.0 && h < f64::INFINITY;
-        let t_ok = t.abs() < f64::INFINITY;
-        let scale = t.abs().max(self.time.abs()).max(1.0);
-        if !(h_ok && t_ok) || (t - self.time).abs() > TIME_TOLERANCE * scale {
+        if !step_accepted(t, h, self.time) {
             return Err(self.refused_step(t, h));
         }
         let ((), worst) = self.run_model(|m, ctx| m.do_step(t, h, ctx))?;
@@ -558,5 +581,136 @@ impl<M: Model> Instance<M> {
         self.check(Call::FmuState, "fmi2DeSerializeFMUstate")?;
         fmu_state::deserialize(bytes, M::MODEL_IDENTIFIER, self.meta.guid())
             .map_err(|e| Failure::reject(format!("fmi2DeSerializeFMUstate: {e}")))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{TIME_TOLERANCE, positive_finite, step_accepted};
+
+    /// The rule as it was written before the fast accept: the reference for the tests.
+    fn reference_rule(t: f64, h: f64, time: f64) -> bool {
+        let h_ok = h > 0.0 && h < f64::INFINITY;
+        let t_ok = t.abs() < f64::INFINITY;
+        let scale = t.abs().max(time.abs()).max(1.0);
+        !(!(h_ok && t_ok) || (t - time).abs() > TIME_TOLERANCE * scale)
+    }
+
+    #[test]
+    fn the_time_check_keeps_its_accept_and_reject_rule() {
+        let specials = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            0.5,
+            25.0,
+            1e-300,
+            f64::MIN_POSITIVE,
+            f64::EPSILON,
+            1e6,
+            1e300,
+            f64::MAX,
+            -f64::MAX,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+        ];
+        let mut times: Vec<f64> = specials.to_vec();
+        // Drifted times around a few communication points: within and beyond the tolerance,
+        // on both sides, absolute (|t| < 1) and relative (|t| > 1).
+        for base in [0.0, 0.003, 0.7, 1.0, 3.0, 24.999, 1e4] {
+            let scale = f64::max(base, 1.0);
+            for k in [0.0, 0.5, 0.999, 1.0, 1.001, 2.0, 1e3] {
+                let d = k * TIME_TOLERANCE * scale;
+                times.extend([base + d, base - d, -base + d, -base - d]);
+            }
+            times.extend([base.next_up(), base.next_down(), 3.0 * base - 2.0 * base]);
+        }
+        let steps = [
+            0.001,
+            0.5,
+            1.0,
+            0.0,
+            -0.0,
+            -1.0,
+            1e-300,
+            f64::MAX,
+            f64::INFINITY,
+            f64::NAN,
+        ];
+        let mut accepted = 0;
+        for &t in &times {
+            for &time in &times {
+                for &h in &steps {
+                    let want = reference_rule(t, h, time);
+                    assert_eq!(
+                        step_accepted(t, h, time),
+                        want,
+                        "t = {t:e}, h = {h:e}, time = {time:e}"
+                    );
+                    accepted += usize::from(want);
+                }
+            }
+        }
+        assert!(accepted > 0);
+    }
+
+    #[test]
+    fn the_bit_test_matches_the_float_test() {
+        let mut xs = vec![
+            0.0,
+            -0.0,
+            f64::MIN_POSITIVE,
+            f64::from_bits(1),
+            -f64::from_bits(1),
+            f64::MAX,
+            -f64::MAX,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            -f64::NAN,
+            f64::from_bits(0x7ff0_0000_0000_0001),
+            f64::from_bits(u64::MAX),
+            1.0,
+            -1.0,
+            0.001,
+        ];
+        xs.extend(xs.clone().iter().map(|x| x.next_up()));
+        xs.extend(xs.clone().iter().map(|x| x.next_down()));
+        for x in xs {
+            assert_eq!(positive_finite(x), x > 0.0 && x < f64::INFINITY, "{x:e}");
+        }
+    }
+
+    #[test]
+    fn the_time_check_edge_cases() {
+        // On the grid, drifted by rounding, and drifted within the tolerance: accepted.
+        assert!(step_accepted(0.004, 0.001, 0.003 + 0.001));
+        assert!(step_accepted(1.0, 0.001, 1.0 + 0.5 * TIME_TOLERANCE));
+        assert!(step_accepted(
+            1e4,
+            0.001,
+            1e4 * (1.0 + 0.5 * TIME_TOLERANCE)
+        ));
+        // Beyond it, absolute below 1 and relative above: refused.
+        assert!(!step_accepted(0.5, 0.001, 0.5 + 2.0 * TIME_TOLERANCE));
+        assert!(!step_accepted(
+            1e4,
+            0.001,
+            1e4 * (1.0 + 2.0 * TIME_TOLERANCE)
+        ));
+        // Non-finite or non-positive arguments: refused.
+        for t in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            assert!(!step_accepted(t, 0.001, 0.0));
+            assert!(!step_accepted(t, 0.001, t));
+        }
+        for h in [0.0, -0.001, f64::NAN, f64::INFINITY] {
+            assert!(!step_accepted(0.0, h, 0.0));
+        }
+        // A NaN or infinite FMU time compares false against any finite `t`: the old rule
+        // accepted such a step, and so does the new one.
+        assert!(step_accepted(1.0, 0.001, f64::NAN));
+        assert!(step_accepted(1.0, 0.001, f64::INFINITY));
     }
 }
