@@ -63,7 +63,14 @@ impl<M, T> TypedDispatch<M, T> {
     /// be set in that phase.
     #[inline]
     pub fn setter(&self, phase: SetPhase, vr: u32) -> Option<Setter<M, T>> {
-        self.set[phase as usize].get(vr as usize).copied().flatten()
+        self.setters(phase).get(vr as usize).copied().flatten()
+    }
+
+    /// The whole setter table of `phase`, index = value reference (for a caller that checks
+    /// every value reference once and then sets without looking again).
+    #[inline]
+    pub fn setters(&self, phase: SetPhase) -> &[Option<Setter<M, T>>] {
+        &self.set[phase as usize]
     }
 }
 

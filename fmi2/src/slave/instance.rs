@@ -1,5 +1,6 @@
 //! One FMU instance: the state machine around a [`Model`], in Rust types. The C ABI layer
-//! ([`super::abi`]) converts pointers to slices and calls these methods; nothing here is unsafe.
+//! ([`super::abi`]) converts pointers to slices and calls these methods. The one `unsafe` block
+//! skips a second lookup of setters [`Instance::set_real`] and its siblings have just checked.
 
 use super::describe::ModelMeta;
 use super::dispatch::{Dispatch, TypedDispatch};
@@ -78,6 +79,25 @@ fn wrong_reference<M>(
 #[inline]
 fn positive_finite(x: f64) -> bool {
     x.to_bits().wrapping_sub(1) < f64::MAX.to_bits()
+}
+
+/// Whether `x` is infinite or NaN (exponent bits all ones): a shift, a mask and a comparison
+/// with small immediates, cheaper than `!x.is_finite()` in the setter loop.
+#[inline]
+fn non_finite(x: f64) -> bool {
+    (x.to_bits() >> 52) & 0x7ff == 0x7ff
+}
+
+/// Which setters `state` allows. Instantiated and InitializationMode are the first two states
+/// and every later one is Stepping, so `min(state, 2)` is the phase's index, which LLVM sees
+/// through (a match on the state compiles to a chain of conditional moves).
+#[inline]
+fn set_phase_of(state: InstanceState) -> SetPhase {
+    match (state as u8).min(2) {
+        0 => SetPhase::Instantiated,
+        1 => SetPhase::Initialization,
+        _ => SetPhase::Stepping,
+    }
 }
 
 /// Whether `fmi2DoStep(t, h)` may go ahead at the FMU's time `time`: `h` finite and > 0, `t`
@@ -380,12 +400,9 @@ impl<M: Model> Instance<M> {
         Ok((worst, &self.strings))
     }
 
+    #[inline]
     fn set_phase(&self) -> SetPhase {
-        match self.state {
-            InstanceState::Instantiated => SetPhase::Instantiated,
-            InstanceState::InitializationMode => SetPhase::Initialization,
-            _ => SetPhase::Stepping,
-        }
+        set_phase_of(self.state)
     }
 
     /// Check every value reference before setting any, so a refused call changes nothing
@@ -433,9 +450,11 @@ impl<M: Model> Instance<M> {
         suspicious: impl Fn(T) -> bool,
     ) -> CallResult {
         self.check_set_call(function, vrs.len(), values.len())?;
-        let phase = self.set_phase();
-        let table = table(&self.meta.dispatch);
-        if let Some(vr) = vrs.iter().find(|vr| table.setter(phase, **vr).is_none()) {
+        let setters = table(&self.meta.dispatch).setters(self.set_phase());
+        if let Some(vr) = vrs
+            .iter()
+            .find(|vr| !matches!(setters.get(**vr as usize), Some(Some(_))))
+        {
             return Err(self.refused_reference(function, *vr, ty));
         }
         let mut worst = Severity::Ok;
@@ -444,9 +463,11 @@ impl<M: Model> Instance<M> {
                 worst = Severity::Warning;
                 self.warn_value(function, *vr, value);
             }
-            if let Some(set) = table.setter(phase, *vr) {
-                set(&mut self.model, *value);
-            }
+            // SAFETY: the search above found every `vr` in bounds of `setters` with a setter
+            // there; `setters` is a `'static` table nothing can change in between. (Looking
+            // again would cost a bounds check and a `None` test per value, on every step.)
+            let set = unsafe { setters.get_unchecked(*vr as usize).unwrap_unchecked() };
+            set(&mut self.model, *value);
         }
         Ok(worst)
     }
@@ -470,7 +491,7 @@ impl<M: Model> Instance<M> {
             |d| &d.real,
             vrs,
             values,
-            |v| !v.is_finite(),
+            non_finite,
         )
     }
 
@@ -586,7 +607,10 @@ impl<M: Model> Instance<M> {
 
 #[cfg(test)]
 mod tests {
-    use super::{TIME_TOLERANCE, positive_finite, step_accepted};
+    use super::{
+        InstanceState, SetPhase, TIME_TOLERANCE, non_finite, positive_finite, set_phase_of,
+        step_accepted,
+    };
 
     /// The rule as it was written before the fast accept: the reference for the tests.
     fn reference_rule(t: f64, h: f64, time: f64) -> bool {
@@ -657,7 +681,7 @@ mod tests {
     }
 
     #[test]
-    fn the_bit_test_matches_the_float_test() {
+    fn the_bit_tests_match_the_float_tests() {
         let mut xs = vec![
             0.0,
             -0.0,
@@ -680,6 +704,28 @@ mod tests {
         xs.extend(xs.clone().iter().map(|x| x.next_down()));
         for x in xs {
             assert_eq!(positive_finite(x), x > 0.0 && x < f64::INFINITY, "{x:e}");
+            assert_eq!(non_finite(x), !x.is_finite(), "{x:e}");
+        }
+    }
+
+    #[test]
+    fn the_set_phase_index_follows_the_state() {
+        // `set_phase_of` relies on the declaration order of both enums.
+        let phase = |s: InstanceState| match s {
+            InstanceState::Instantiated => SetPhase::Instantiated,
+            InstanceState::InitializationMode => SetPhase::Initialization,
+            _ => SetPhase::Stepping,
+        };
+        for s in [
+            InstanceState::Instantiated,
+            InstanceState::InitializationMode,
+            InstanceState::StepComplete,
+            InstanceState::StepFailed,
+            InstanceState::Terminated,
+            InstanceState::Error,
+            InstanceState::Fatal,
+        ] {
+            assert_eq!(set_phase_of(s), phase(s), "{s}");
         }
     }
 
