@@ -16,9 +16,15 @@ use std::path::PathBuf;
 /// Marks a live instance allocation, to catch foreign or freed pointers early.
 pub const INSTANCE_TAG: u64 = 0x464d_4932_5253_494e;
 
-/// How a call failed.
+/// How a call failed: a [`FailureDetail`] behind one pointer, so that a [`CallResult`] is
+/// two words and comes back in registers on the path every successful call takes (the
+/// allocation happens only when a call fails).
 #[derive(Debug, Clone, PartialEq)]
-pub struct Failure {
+pub struct Failure(Box<FailureDetail>);
+
+/// What a [`Failure`] says (reached through it by `Deref`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FailureDetail {
     /// `fmi2Discard`, `fmi2Error` or `fmi2Fatal`.
     pub severity: Severity,
     /// What went wrong.
@@ -28,24 +34,34 @@ pub struct Failure {
     pub rejected: bool,
 }
 
+impl std::ops::Deref for Failure {
+    type Target = FailureDetail;
+
+    fn deref(&self) -> &FailureDetail {
+        &self.0
+    }
+}
+
 impl Failure {
     /// A refused call: `fmi2Error`, nothing changed.
+    #[cold]
     pub fn reject(message: impl Into<String>) -> Self {
-        Failure {
+        Failure(Box::new(FailureDetail {
             severity: Severity::Error,
             message: message.into(),
             rejected: true,
-        }
+        }))
     }
 }
 
 impl From<ModelError> for Failure {
+    #[cold]
     fn from(e: ModelError) -> Self {
-        Failure {
+        Failure(Box::new(FailureDetail {
             severity: e.severity,
             message: e.message,
             rejected: false,
-        }
+        }))
     }
 }
 
@@ -55,6 +71,15 @@ pub type CallResult = Result<Severity, Failure>;
 /// Relative tolerance when comparing the master's communication point with the FMU's time
 /// (masters compute `k*h` or accumulate `t += h`; both drift by rounding only).
 const TIME_TOLERANCE: f64 = 1e-9;
+
+/// `"{function}: {n_vr} value references but {room}{n_values} values"`.
+#[cold]
+#[inline(never)]
+fn count_mismatch(function: &str, n_vr: usize, n_values: usize, room: &str) -> Failure {
+    Failure::reject(format!(
+        "{function}: {n_vr} value references but {room}{n_values} values"
+    ))
+}
 
 #[cold]
 fn wrong_reference<M>(
@@ -204,15 +229,20 @@ impl<M: Model> Instance<M> {
     }
 
     /// Refuse `call` unless the state table allows it.
+    #[inline]
     pub fn check(&self, call: Call, function: &str) -> Result<(), Failure> {
         if self.state.allows(call) {
             Ok(())
         } else {
-            Err(Failure::reject(format!(
-                "{function} is not allowed in state {}",
-                self.state
-            )))
+            Err(self.not_allowed(function))
         }
+    }
+
+    /// Why [`Self::check`] refused (out of line: the check inlines into every call).
+    #[cold]
+    #[inline(never)]
+    fn not_allowed(&self, function: &str) -> Failure {
+        Failure::reject(format!("{function} is not allowed in state {}", self.state))
     }
 
     fn run_model<R>(
@@ -302,12 +332,11 @@ impl<M: Model> Instance<M> {
         }
     }
 
+    #[inline]
     fn prepare_get(&mut self, function: &str, n_vr: usize, n_values: usize) -> CallResult {
         self.check(Call::Get, function)?;
         if n_vr != n_values {
-            return Err(Failure::reject(format!(
-                "{function}: {n_vr} value references but room for {n_values} values"
-            )));
+            return Err(count_mismatch(function, n_vr, n_values, "room for "));
         }
         if matches!(
             self.state,
@@ -425,12 +454,11 @@ impl<M: Model> Instance<M> {
         Ok(())
     }
 
+    #[inline]
     fn check_set_call(&self, function: &str, n_vr: usize, n_values: usize) -> Result<(), Failure> {
         self.check(Call::Set, function)?;
         if n_vr != n_values {
-            return Err(Failure::reject(format!(
-                "{function}: {n_vr} value references but {n_values} values"
-            )));
+            return Err(count_mismatch(function, n_vr, n_values, ""));
         }
         Ok(())
     }
