@@ -98,9 +98,15 @@ struct Visible {
 
 impl Visible {
     fn from(o: &Outputs) -> Self {
+        // Two length tests on the helicopter's two inputs and positions instead of four
+        // bounds checks; anything else indexes (and panics below two, as ever).
+        let (u, fhat) = match (o.u.as_slice(), o.fhat.as_slice()) {
+            (&[u0, u1], &[f0, f1]) => ([u0, u1], [f0, f1]),
+            _ => ([o.u[0], o.u[1]], [o.fhat[0], o.fhat[1]]),
+        };
         Visible {
-            u: [o.u[0], o.u[1]],
-            fhat: [o.fhat[0], o.fhat[1]],
+            u,
+            fhat,
             j_hat: o.j_hat,
             phi: o.phi,
             residual_norm: o.residual_norm,
@@ -111,12 +117,15 @@ impl Visible {
 
 impl ControllerFmu {
     /// An input changed: a new sample is pending and any tentative result is stale.
+    ///
+    /// The controller's own tentative result is not dropped here (every input setter runs
+    /// this, several times per step): with `visible.valid` false nothing reads it, and the
+    /// next [`compute_pending`](Self::compute_pending), which `fmi2DoStep` runs before it
+    /// commits, replaces it.
+    #[inline]
     fn input_changed(&mut self) {
         self.new_sample = true;
         self.visible.valid = false;
-        if let Some(c) = &mut self.controller {
-            c.discard();
-        }
     }
 
     /// A parameter changed (only possible before initialization ends): rebuild the controller.
@@ -206,32 +215,45 @@ impl ControllerFmu {
         Ok(())
     }
 
-    /// The reference `(xd, ẋd, ẍd)` at `t`.
-    fn reference_at(&mut self, t: f64) -> ([f64; 2], [f64; 2], [f64; 2]) {
+    /// The reference `(xd, ẋd, ẍd)` at `t`, written into the three arrays.
+    #[inline]
+    fn reference_at(&mut self, t: f64, xd: &mut [f64; 2], dxd: &mut [f64; 2], ddxd: &mut [f64; 2]) {
         if self.reference == REFERENCE_EXTERNAL {
             let r = self.ext_ref;
-            return ([r[0], r[1]], [r[2], r[3]], [r[4], r[5]]);
+            (*xd, *dxd, *ddxd) = ([r[0], r[1]], [r[2], r[3]], [r[4], r[5]]);
+            return;
         }
         let (amp_theta, amp_psi, omega) = (self.ref_theta_amp, self.ref_psi_amp, self.ref_omega);
         let generator = self
             .generator
             .get_or_insert_with(|| SinusoidalReference::helicopter(amp_theta, amp_psi, omega));
-        let (mut xd, mut dxd, mut ddxd) = ([0.0; 2], [0.0; 2], [0.0; 2]);
-        generator.sample(t, &mut xd, &mut dxd, &mut ddxd);
-        (xd, dxd, ddxd)
+        generator.sample(t, xd, dxd, ddxd);
     }
 
     /// Compute the tentative result for the pending sample at `t` (if not already valid).
+    /// The test is inlined: `fmi2DoStep` usually finds the result `fmi2GetReal` computed.
+    #[inline]
     fn compute_pending(&mut self, t: f64) -> Result<(), ModelError> {
         if self.visible.valid {
             return Ok(());
         }
-        let (xd, dxd, ddxd) = self.reference_at(t);
-        let x = self.x;
+        self.compute_sample(t)
+    }
+
+    /// The work of [`compute_pending`](Self::compute_pending) (out of line, once per sample).
+    #[inline(never)]
+    fn compute_sample(&mut self, t: f64) -> Result<(), ModelError> {
+        let (mut xd, mut dxd, mut ddxd) = ([0.0; 2], [0.0; 2], [0.0; 2]);
+        self.reference_at(t, &mut xd, &mut dxd, &mut ddxd);
         let h = self.interval;
-        let c = self.ensure_controller()?;
+        if self.controller.is_none() {
+            self.build_controller()?;
+        }
+        // Fields borrowed one by one (not through `ensure_controller`): the state inputs are
+        // read in place instead of copied first.
+        let c = self.controller.as_mut().expect("built above");
         let o = c
-            .compute_with_interval(t, h, &x, &xd, &dxd, &ddxd)
+            .compute_with_interval(t, h, &self.x, &xd, &dxd, &ddxd)
             .map_err(|e| ModelError::error(format!("at t = {t}: {e}")))?;
         self.visible = Visible::from(o);
         self.reference_used = xd;
