@@ -558,7 +558,9 @@ impl<M: Model> Instance<M> {
         Ok(Severity::Ok)
     }
 
-    /// `fmi2DoStep` from `t` by `h`.
+    /// `fmi2DoStep` from `t` by `h`. Always inlined into the exported function (its one
+    /// caller), so the result does not go through memory.
+    #[inline(always)]
     pub fn do_step(&mut self, t: f64, h: f64) -> CallResult {
         self.check(Call::DoStep, "fmi2DoStep")?;
         if !step_accepted(t, h, self.time) {
