@@ -8,6 +8,7 @@
 //! value reference, wrong type, not settable now) goes to the cold path, which builds the
 //! message from the full [`Variable`] table.
 
+use super::state::InstanceState;
 use super::variable::{Access, SetPhase, Variable};
 
 /// A getter of a `T` variable of model `M`.
@@ -71,6 +72,15 @@ impl<M, T> TypedDispatch<M, T> {
     #[inline]
     pub fn setters(&self, phase: SetPhase) -> &[Option<Setter<M, T>>] {
         &self.set[phase as usize]
+    }
+
+    /// [`Self::setters`] of the phase an instance in `state` sets in. That phase's index is
+    /// `min(state, 2)`: Instantiated and InitializationMode are the first two states and
+    /// every later one sets as Stepping (a test in `instance` pins this). A plain index,
+    /// because a match from state to phase compiles to a chain of conditional moves.
+    #[inline]
+    pub fn setters_in(&self, state: InstanceState) -> &[Option<Setter<M, T>>] {
+        &self.set[(state as usize).min(2)]
     }
 }
 

@@ -113,14 +113,12 @@ fn non_finite(x: f64) -> bool {
     (x.to_bits() >> 52) & 0x7ff == 0x7ff
 }
 
-/// Which setters `state` allows. Instantiated and InitializationMode are the first two states
-/// and every later one is Stepping, so `min(state, 2)` is the phase's index, which LLVM sees
-/// through (a match on the state compiles to a chain of conditional moves).
+/// Which setters `state` allows.
 #[inline]
 fn set_phase_of(state: InstanceState) -> SetPhase {
-    match (state as u8).min(2) {
-        0 => SetPhase::Instantiated,
-        1 => SetPhase::Initialization,
+    match state {
+        InstanceState::Instantiated => SetPhase::Instantiated,
+        InstanceState::InitializationMode => SetPhase::Initialization,
         _ => SetPhase::Stepping,
     }
 }
@@ -478,7 +476,7 @@ impl<M: Model> Instance<M> {
         suspicious: impl Fn(T) -> bool,
     ) -> CallResult {
         self.check_set_call(function, vrs.len(), values.len())?;
-        let setters = table(&self.meta.dispatch).setters(self.set_phase());
+        let setters = table(&self.meta.dispatch).setters_in(self.state);
         if let Some(vr) = vrs
             .iter()
             .find(|vr| !matches!(setters.get(**vr as usize), Some(Some(_))))
@@ -638,8 +636,7 @@ impl<M: Model> Instance<M> {
 #[cfg(test)]
 mod tests {
     use super::{
-        InstanceState, SetPhase, TIME_TOLERANCE, non_finite, positive_finite, set_phase_of,
-        step_accepted,
+        InstanceState, TIME_TOLERANCE, non_finite, positive_finite, set_phase_of, step_accepted,
     };
 
     /// The rule as it was written before the fast accept: the reference for the tests.
@@ -739,13 +736,8 @@ mod tests {
     }
 
     #[test]
-    fn the_set_phase_index_follows_the_state() {
-        // `set_phase_of` relies on the declaration order of both enums.
-        let phase = |s: InstanceState| match s {
-            InstanceState::Instantiated => SetPhase::Instantiated,
-            InstanceState::InitializationMode => SetPhase::Initialization,
-            _ => SetPhase::Stepping,
-        };
+    fn the_set_phase_index_is_the_state_capped_at_two() {
+        // `TypedDispatch::setters_in` indexes the phase tables by `min(state, 2)`.
         for s in [
             InstanceState::Instantiated,
             InstanceState::InitializationMode,
@@ -755,7 +747,7 @@ mod tests {
             InstanceState::Error,
             InstanceState::Fatal,
         ] {
-            assert_eq!(set_phase_of(s), phase(s), "{s}");
+            assert_eq!(set_phase_of(s) as usize, (s as usize).min(2), "{s}");
         }
     }
 
