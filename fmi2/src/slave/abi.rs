@@ -60,17 +60,25 @@ unsafe fn with_instance<M: Model>(
         return fmi2Status::fmi2Error;
     }
     if inst.logger().traces_calls() {
-        inst.logger().log_in(
-            Severity::Ok,
-            "logCalls",
-            &format!("{function} (state {}, t = {})", inst.state(), inst.time()),
-        );
+        trace_call(inst, function);
     }
     match catch_unwind(AssertUnwindSafe(|| f(inst))) {
         Ok(Ok(severity)) => severity.status(),
         Ok(Err(failure)) => report_failure(inst, function, &failure, call),
         Err(payload) => report_panic(inst, function, payload.as_ref()),
     }
+}
+
+/// The `logCalls` line of a call (out of line: formatting `function` in place would keep it
+/// in a stack slot on every call, traced or not).
+#[cold]
+#[inline(never)]
+fn trace_call<M: Model>(inst: &Instance<M>, function: &str) {
+    inst.logger().log_in(
+        Severity::Ok,
+        "logCalls",
+        &format!("{function} (state {}, t = {})", inst.state(), inst.time()),
+    );
 }
 
 /// Log a failed call and move the instance to the state it implies (out of line: the inlined
