@@ -289,13 +289,15 @@ impl Model for Plant {
 
     fn do_step(&mut self, t: f64, h: f64, _ctx: &Context) -> Result<(), ModelError> {
         self.check_finite()?;
-        let (u, tau) = (self.u, self.tau);
-        let mut x = self.x;
-        let Stepper { plant, integrator } = self.stepper()?;
+        self.stepper()?;
+        // Fields borrowed one by one: the integrator works on the state in place (it leaves
+        // `x` unchanged on error) and reads the inputs where they are, no copies.
+        let Some(Stepper { plant, integrator }) = &mut self.stepper else {
+            unreachable!("built by stepper()")
+        };
         plant
-            .integrate(integrator, t, &mut x, &u, &tau, h)
+            .integrate(integrator, t, &mut self.x, &self.u, &self.tau, h)
             .map_err(|e| ModelError::discard(format!("step from t = {t} by {h} s: {e}")))?;
-        self.x = x;
         Ok(())
     }
 }
