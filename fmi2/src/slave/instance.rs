@@ -106,13 +106,6 @@ fn positive_finite(x: f64) -> bool {
     x.to_bits().wrapping_sub(1) < f64::MAX.to_bits()
 }
 
-/// Whether `x` is infinite or NaN (exponent bits all ones): a shift, a mask and a comparison
-/// with small immediates, cheaper than `!x.is_finite()` in the setter loop.
-#[inline]
-fn non_finite(x: f64) -> bool {
-    (x.to_bits() >> 52) & 0x7ff == 0x7ff
-}
-
 /// Which setters `state` allows.
 #[inline]
 fn set_phase_of(state: InstanceState) -> SetPhase {
@@ -517,7 +510,7 @@ impl<M: Model> Instance<M> {
             |d| &d.real,
             vrs,
             values,
-            non_finite,
+            |v| !v.is_finite(),
         )
     }
 
@@ -635,9 +628,7 @@ impl<M: Model> Instance<M> {
 
 #[cfg(test)]
 mod tests {
-    use super::{
-        InstanceState, TIME_TOLERANCE, non_finite, positive_finite, set_phase_of, step_accepted,
-    };
+    use super::{InstanceState, TIME_TOLERANCE, positive_finite, set_phase_of, step_accepted};
 
     /// The rule as it was written before the fast accept: the reference for the tests.
     fn reference_rule(t: f64, h: f64, time: f64) -> bool {
@@ -708,7 +699,7 @@ mod tests {
     }
 
     #[test]
-    fn the_bit_tests_match_the_float_tests() {
+    fn the_bit_test_matches_the_float_test() {
         let mut xs = vec![
             0.0,
             -0.0,
@@ -731,7 +722,6 @@ mod tests {
         xs.extend(xs.clone().iter().map(|x| x.next_down()));
         for x in xs {
             assert_eq!(positive_finite(x), x > 0.0 && x < f64::INFINITY, "{x:e}");
-            assert_eq!(non_finite(x), !x.is_finite(), "{x:e}");
         }
     }
 
