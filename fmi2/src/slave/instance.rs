@@ -1,10 +1,11 @@
 //! One FMU instance: the state machine around a [`Model`], in Rust types. The C ABI layer
-//! ([`super::abi`]) converts pointers to slices and calls these methods; nothing here is unsafe.
+//! ([`super::abi`]) converts pointers to slices and calls these methods. The one `unsafe` block
+//! skips a second lookup of setters [`Instance::set_real`] and its siblings have just checked.
 
 use super::describe::ModelMeta;
 use super::dispatch::{Dispatch, TypedDispatch};
 use super::fmu_state::{self, STATE_TAG, SavedState};
-use super::logger::{Context, Experiment, Logger, Severity};
+use super::logger::{Context, Environment, Experiment, Logger, Severity};
 use super::state::{Call, InstanceState};
 use super::variable::{Access, SetPhase, Variable};
 use super::{Model, ModelError};
@@ -15,9 +16,15 @@ use std::path::PathBuf;
 /// Marks a live instance allocation, to catch foreign or freed pointers early.
 pub const INSTANCE_TAG: u64 = 0x464d_4932_5253_494e;
 
-/// How a call failed.
+/// How a call failed: a [`FailureDetail`] behind one pointer, so that a [`CallResult`] is
+/// two words and comes back in registers on the path every successful call takes (the
+/// allocation happens only when a call fails).
 #[derive(Debug, Clone, PartialEq)]
-pub struct Failure {
+pub struct Failure(Box<FailureDetail>);
+
+/// What a [`Failure`] says (reached through it by `Deref`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FailureDetail {
     /// `fmi2Discard`, `fmi2Error` or `fmi2Fatal`.
     pub severity: Severity,
     /// What went wrong.
@@ -27,24 +34,34 @@ pub struct Failure {
     pub rejected: bool,
 }
 
+impl std::ops::Deref for Failure {
+    type Target = FailureDetail;
+
+    fn deref(&self) -> &FailureDetail {
+        &self.0
+    }
+}
+
 impl Failure {
     /// A refused call: `fmi2Error`, nothing changed.
+    #[cold]
     pub fn reject(message: impl Into<String>) -> Self {
-        Failure {
+        Failure(Box::new(FailureDetail {
             severity: Severity::Error,
             message: message.into(),
             rejected: true,
-        }
+        }))
     }
 }
 
 impl From<ModelError> for Failure {
+    #[cold]
     fn from(e: ModelError) -> Self {
-        Failure {
+        Failure(Box::new(FailureDetail {
             severity: e.severity,
             message: e.message,
             rejected: false,
-        }
+        }))
     }
 }
 
@@ -54,6 +71,15 @@ pub type CallResult = Result<Severity, Failure>;
 /// Relative tolerance when comparing the master's communication point with the FMU's time
 /// (masters compute `k*h` or accumulate `t += h`; both drift by rounding only).
 const TIME_TOLERANCE: f64 = 1e-9;
+
+/// `"{function}: {n_vr} value references but {room}{n_values} values"`.
+#[cold]
+#[inline(never)]
+fn count_mismatch(function: &str, n_vr: usize, n_values: usize, room: &str) -> Failure {
+    Failure::reject(format!(
+        "{function}: {n_vr} value references but {room}{n_values} values"
+    ))
+}
 
 #[cold]
 fn wrong_reference<M>(
@@ -72,15 +98,51 @@ fn wrong_reference<M>(
     }
 }
 
+/// `0 < x < ∞` (NaN fails) on the bits: the positive finite non-zero doubles are exactly the
+/// bit patterns `1 ..= f64::MAX.to_bits()`. One subtraction and one comparison; written as
+/// two float comparisons, LLVM makes a longer bit-class test of it.
+#[inline]
+fn positive_finite(x: f64) -> bool {
+    x.to_bits().wrapping_sub(1) < f64::MAX.to_bits()
+}
+
+/// Which setters `state` allows.
+#[inline]
+fn set_phase_of(state: InstanceState) -> SetPhase {
+    match state {
+        InstanceState::Instantiated => SetPhase::Instantiated,
+        InstanceState::InitializationMode => SetPhase::Initialization,
+        _ => SetPhase::Stepping,
+    }
+}
+
+/// Whether `fmi2DoStep(t, h)` may go ahead at the FMU's time `time`: `h` finite and > 0, `t`
+/// finite, and `|t − time|` not beyond [`TIME_TOLERANCE`] relative to `max(|t|, |time|, 1)`.
+#[inline]
+fn step_accepted(t: f64, h: f64, time: f64) -> bool {
+    let h_ok = positive_finite(h);
+    // Fast accept, what every step of a master on its grid takes: `|t − time| ≤ tolerance`
+    // implies both finite (otherwise the difference is ±inf or NaN) and, as the scale is at
+    // least 1 and rounding is monotonic, `≤ tolerance · scale`. Saves the scale computation.
+    if h_ok && (t - time).abs() <= TIME_TOLERANCE {
+        return true;
+    }
+    // The full rule. (Written as a rejection: with a NaN or infinite `time` the difference
+    // compares false, and such a step has always been accepted.)
+    let t_ok = t.abs() < f64::INFINITY;
+    let scale = t.abs().max(time.abs()).max(1.0);
+    let rejected = !(h_ok && t_ok) || (t - time).abs() > TIME_TOLERANCE * scale;
+    !rejected
+}
+
 /// An FMU instance.
 pub struct Instance<M: Model> {
     tag: u64,
     meta: &'static ModelMeta<M>,
-    logger: Logger,
+    /// Logger, experiment and resources: what a [`Context`] borrows.
+    env: Environment,
     state: InstanceState,
     time: f64,
-    experiment: Experiment,
-    resources: Option<PathBuf>,
     model: M,
     strings: Vec<CString>,
 }
@@ -92,11 +154,13 @@ impl<M: Model> Instance<M> {
             tag: INSTANCE_TAG,
             meta,
             model: M::new(resources.as_deref()),
-            logger,
+            env: Environment {
+                logger,
+                experiment: Experiment::default(),
+                resources,
+            },
             state: InstanceState::Instantiated,
             time: 0.0,
-            experiment: Experiment::default(),
-            resources,
             strings: Vec::new(),
         }
     }
@@ -113,12 +177,12 @@ impl<M: Model> Instance<M> {
 
     /// The logger (for the ABI layer's trace and failure messages).
     pub fn logger(&self) -> &Logger {
-        &self.logger
+        &self.env.logger
     }
 
     /// The logger, mutably (for `fmi2SetDebugLogging`).
     pub fn logger_mut(&mut self) -> &mut Logger {
-        &mut self.logger
+        &mut self.env.logger
     }
 
     /// The current state.
@@ -156,27 +220,27 @@ impl<M: Model> Instance<M> {
     }
 
     /// Refuse `call` unless the state table allows it.
+    #[inline]
     pub fn check(&self, call: Call, function: &str) -> Result<(), Failure> {
         if self.state.allows(call) {
             Ok(())
         } else {
-            Err(Failure::reject(format!(
-                "{function} is not allowed in state {}",
-                self.state
-            )))
+            Err(self.not_allowed(function))
         }
+    }
+
+    /// Why [`Self::check`] refused (out of line: the check inlines into every call).
+    #[cold]
+    #[inline(never)]
+    fn not_allowed(&self, function: &str) -> Failure {
+        Failure::reject(format!("{function} is not allowed in state {}", self.state))
     }
 
     fn run_model<R>(
         &mut self,
         f: impl FnOnce(&mut M, &Context) -> Result<R, ModelError>,
     ) -> Result<(R, Severity), Failure> {
-        let ctx = Context::new(
-            &self.logger,
-            self.time,
-            self.experiment,
-            self.resources.as_ref(),
-        );
+        let ctx = Context::new(&self.env, self.time);
         let r = f(&mut self.model, &ctx)?;
         Ok((r, ctx.worst()))
     }
@@ -201,7 +265,7 @@ impl<M: Model> Instance<M> {
                 "fmi2SetupExperiment: stopTime = {stop} is before startTime = {start_time}"
             )));
         }
-        self.experiment = Experiment {
+        self.env.experiment = Experiment {
             tolerance,
             start_time,
             stop_time,
@@ -223,7 +287,7 @@ impl<M: Model> Instance<M> {
         self.check(Call::ExitInitializationMode, "fmi2ExitInitializationMode")?;
         let ((), worst) = self.run_model(|m, ctx| m.exit_initialization_mode(ctx))?;
         self.state = InstanceState::StepComplete;
-        self.logger.log_in(
+        self.env.logger.log_in(
             Severity::Ok,
             "logEvents",
             &format!("initialized at t = {}", self.time),
@@ -241,11 +305,11 @@ impl<M: Model> Instance<M> {
 
     /// `fmi2Reset`: back to Instantiated with the start values (allowed in every state).
     pub fn reset(&mut self) -> CallResult {
-        self.model = M::new(self.resources.as_deref());
+        self.model = M::new(self.env.resources.as_deref());
         self.state = InstanceState::Instantiated;
         self.time = 0.0;
-        self.experiment = Experiment::default();
-        self.logger.log_in(Severity::Ok, "logEvents", "reset");
+        self.env.experiment = Experiment::default();
+        self.env.logger.log_in(Severity::Ok, "logEvents", "reset");
         Ok(Severity::Ok)
     }
 
@@ -259,12 +323,11 @@ impl<M: Model> Instance<M> {
         }
     }
 
+    #[inline]
     fn prepare_get(&mut self, function: &str, n_vr: usize, n_values: usize) -> CallResult {
         self.check(Call::Get, function)?;
         if n_vr != n_values {
-            return Err(Failure::reject(format!(
-                "{function}: {n_vr} value references but room for {n_values} values"
-            )));
+            return Err(count_mismatch(function, n_vr, n_values, "room for "));
         }
         if matches!(
             self.state,
@@ -357,12 +420,9 @@ impl<M: Model> Instance<M> {
         Ok((worst, &self.strings))
     }
 
+    #[inline]
     fn set_phase(&self) -> SetPhase {
-        match self.state {
-            InstanceState::Instantiated => SetPhase::Instantiated,
-            InstanceState::InitializationMode => SetPhase::Initialization,
-            _ => SetPhase::Stepping,
-        }
+        set_phase_of(self.state)
     }
 
     /// Check every value reference before setting any, so a refused call changes nothing
@@ -385,12 +445,11 @@ impl<M: Model> Instance<M> {
         Ok(())
     }
 
+    #[inline]
     fn check_set_call(&self, function: &str, n_vr: usize, n_values: usize) -> Result<(), Failure> {
         self.check(Call::Set, function)?;
         if n_vr != n_values {
-            return Err(Failure::reject(format!(
-                "{function}: {n_vr} value references but {n_values} values"
-            )));
+            return Err(count_mismatch(function, n_vr, n_values, ""));
         }
         Ok(())
     }
@@ -410,9 +469,11 @@ impl<M: Model> Instance<M> {
         suspicious: impl Fn(T) -> bool,
     ) -> CallResult {
         self.check_set_call(function, vrs.len(), values.len())?;
-        let phase = self.set_phase();
-        let table = table(&self.meta.dispatch);
-        if let Some(vr) = vrs.iter().find(|vr| table.setter(phase, **vr).is_none()) {
+        let setters = table(&self.meta.dispatch).setters_in(self.state);
+        if let Some(vr) = vrs
+            .iter()
+            .find(|vr| !matches!(setters.get(**vr as usize), Some(Some(_))))
+        {
             return Err(self.refused_reference(function, *vr, ty));
         }
         let mut worst = Severity::Ok;
@@ -421,9 +482,11 @@ impl<M: Model> Instance<M> {
                 worst = Severity::Warning;
                 self.warn_value(function, *vr, value);
             }
-            if let Some(set) = table.setter(phase, *vr) {
-                set(&mut self.model, *value);
-            }
+            // SAFETY: the search above found every `vr` in bounds of `setters` with a setter
+            // there; `setters` is a `'static` table nothing can change in between. (Looking
+            // again would cost a bounds check and a `None` test per value, on every step.)
+            let set = unsafe { setters.get_unchecked(*vr as usize).unwrap_unchecked() };
+            set(&mut self.model, *value);
         }
         Ok(worst)
     }
@@ -432,7 +495,7 @@ impl<M: Model> Instance<M> {
     #[inline(never)]
     fn warn_value(&self, function: &str, vr: u32, value: &dyn std::fmt::Display) {
         let name = &self.meta.variables[vr as usize].name;
-        self.logger.log(
+        self.env.logger.log(
             Severity::Warning,
             &format!("{function}: {name} = {value} is not finite"),
         );
@@ -486,14 +549,12 @@ impl<M: Model> Instance<M> {
         Ok(Severity::Ok)
     }
 
-    /// `fmi2DoStep` from `t` by `h`.
+    /// `fmi2DoStep` from `t` by `h`. Always inlined into the exported function (its one
+    /// caller), so the result does not go through memory.
+    #[inline(always)]
     pub fn do_step(&mut self, t: f64, h: f64) -> CallResult {
         self.check(Call::DoStep, "fmi2DoStep")?;
-        // Two comparisons each (NaN fails every comparison); the messages are built out of line.
-        let h_ok = h > 0.0 && h < f64::INFINITY;
-        let t_ok = t.abs() < f64::INFINITY;
-        let scale = t.abs().max(self.time.abs()).max(1.0);
-        if !(h_ok && t_ok) || (t - self.time).abs() > TIME_TOLERANCE * scale {
+        if !step_accepted(t, h, self.time) {
             return Err(self.refused_step(t, h));
         }
         let ((), worst) = self.run_model(|m, ctx| m.do_step(t, h, ctx))?;
@@ -535,7 +596,7 @@ impl<M: Model> Instance<M> {
             tag: STATE_TAG,
             state: self.state,
             time: self.time,
-            experiment: self.experiment,
+            experiment: self.env.experiment,
             model: self.model.clone(),
         })
     }
@@ -545,7 +606,7 @@ impl<M: Model> Instance<M> {
         self.check(Call::FmuState, "fmi2SetFMUstate")?;
         self.state = s.state;
         self.time = s.time;
-        self.experiment = s.experiment;
+        self.env.experiment = s.experiment;
         self.model = s.model.clone();
         Ok(Severity::Ok)
     }
@@ -562,5 +623,152 @@ impl<M: Model> Instance<M> {
         self.check(Call::FmuState, "fmi2DeSerializeFMUstate")?;
         fmu_state::deserialize(bytes, M::MODEL_IDENTIFIER, self.meta.guid())
             .map_err(|e| Failure::reject(format!("fmi2DeSerializeFMUstate: {e}")))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{InstanceState, TIME_TOLERANCE, positive_finite, set_phase_of, step_accepted};
+
+    /// The rule as it was written before the fast accept: the reference for the tests.
+    fn reference_rule(t: f64, h: f64, time: f64) -> bool {
+        let h_ok = h > 0.0 && h < f64::INFINITY;
+        let t_ok = t.abs() < f64::INFINITY;
+        let scale = t.abs().max(time.abs()).max(1.0);
+        !(!(h_ok && t_ok) || (t - time).abs() > TIME_TOLERANCE * scale)
+    }
+
+    #[test]
+    fn the_time_check_keeps_its_accept_and_reject_rule() {
+        let specials = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            0.5,
+            25.0,
+            1e-300,
+            f64::MIN_POSITIVE,
+            f64::EPSILON,
+            1e6,
+            1e300,
+            f64::MAX,
+            -f64::MAX,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+        ];
+        let mut times: Vec<f64> = specials.to_vec();
+        // Drifted times around a few communication points: within and beyond the tolerance,
+        // on both sides, absolute (|t| < 1) and relative (|t| > 1).
+        for base in [0.0, 0.003, 0.7, 1.0, 3.0, 24.999, 1e4] {
+            let scale = f64::max(base, 1.0);
+            for k in [0.0, 0.5, 0.999, 1.0, 1.001, 2.0, 1e3] {
+                let d = k * TIME_TOLERANCE * scale;
+                times.extend([base + d, base - d, -base + d, -base - d]);
+            }
+            times.extend([base.next_up(), base.next_down(), 3.0 * base - 2.0 * base]);
+        }
+        let steps = [
+            0.001,
+            0.5,
+            1.0,
+            0.0,
+            -0.0,
+            -1.0,
+            1e-300,
+            f64::MAX,
+            f64::INFINITY,
+            f64::NAN,
+        ];
+        let mut accepted = 0;
+        for &t in &times {
+            for &time in &times {
+                for &h in &steps {
+                    let want = reference_rule(t, h, time);
+                    assert_eq!(
+                        step_accepted(t, h, time),
+                        want,
+                        "t = {t:e}, h = {h:e}, time = {time:e}"
+                    );
+                    accepted += usize::from(want);
+                }
+            }
+        }
+        assert!(accepted > 0);
+    }
+
+    #[test]
+    fn the_bit_test_matches_the_float_test() {
+        let mut xs = vec![
+            0.0,
+            -0.0,
+            f64::MIN_POSITIVE,
+            f64::from_bits(1),
+            -f64::from_bits(1),
+            f64::MAX,
+            -f64::MAX,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            -f64::NAN,
+            f64::from_bits(0x7ff0_0000_0000_0001),
+            f64::from_bits(u64::MAX),
+            1.0,
+            -1.0,
+            0.001,
+        ];
+        xs.extend(xs.clone().iter().map(|x| x.next_up()));
+        xs.extend(xs.clone().iter().map(|x| x.next_down()));
+        for x in xs {
+            assert_eq!(positive_finite(x), x > 0.0 && x < f64::INFINITY, "{x:e}");
+        }
+    }
+
+    #[test]
+    fn the_set_phase_index_is_the_state_capped_at_two() {
+        // `TypedDispatch::setters_in` indexes the phase tables by `min(state, 2)`.
+        for s in [
+            InstanceState::Instantiated,
+            InstanceState::InitializationMode,
+            InstanceState::StepComplete,
+            InstanceState::StepFailed,
+            InstanceState::Terminated,
+            InstanceState::Error,
+            InstanceState::Fatal,
+        ] {
+            assert_eq!(set_phase_of(s) as usize, (s as usize).min(2), "{s}");
+        }
+    }
+
+    #[test]
+    fn the_time_check_edge_cases() {
+        // On the grid, drifted by rounding, and drifted within the tolerance: accepted.
+        assert!(step_accepted(0.004, 0.001, 0.003 + 0.001));
+        assert!(step_accepted(1.0, 0.001, 1.0 + 0.5 * TIME_TOLERANCE));
+        assert!(step_accepted(
+            1e4,
+            0.001,
+            1e4 * (1.0 + 0.5 * TIME_TOLERANCE)
+        ));
+        // Beyond it, absolute below 1 and relative above: refused.
+        assert!(!step_accepted(0.5, 0.001, 0.5 + 2.0 * TIME_TOLERANCE));
+        assert!(!step_accepted(
+            1e4,
+            0.001,
+            1e4 * (1.0 + 2.0 * TIME_TOLERANCE)
+        ));
+        // Non-finite or non-positive arguments: refused.
+        for t in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            assert!(!step_accepted(t, 0.001, 0.0));
+            assert!(!step_accepted(t, 0.001, t));
+        }
+        for h in [0.0, -0.001, f64::NAN, f64::INFINITY] {
+            assert!(!step_accepted(0.0, h, 0.0));
+        }
+        // A NaN or infinite FMU time compares false against any finite `t`: the old rule
+        // accepted such a step, and so does the new one.
+        assert!(step_accepted(1.0, 0.001, f64::NAN));
+        assert!(step_accepted(1.0, 0.001, f64::INFINITY));
     }
 }
