@@ -1028,20 +1028,20 @@ fn stop<E>(component: usize, time: f64) -> impl FnOnce(E) -> Stop<E> {
 }
 
 /// One step of an exchange, resolved to indices at build time.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 enum Op {
-    /// `fmi2Get*` of `vrs` (a range of [`Program::vrs`]) into the buffers at `offset`.
+    /// `fmi2Get*` of `vrs` into the buffers at `offset`.
     Get {
         component: usize,
         ty: BaseType,
-        vrs: (usize, usize),
+        vrs: Box<[u32]>,
         offset: usize,
     },
     /// `fmi2Set*` of `vrs` from the buffers at `offset`.
     Set {
         component: usize,
         ty: BaseType,
-        vrs: (usize, usize),
+        vrs: Box<[u32]>,
         offset: usize,
     },
     /// One value from an output's slot to an input's slot.
@@ -1067,28 +1067,19 @@ enum Op {
 #[derive(Debug, Default)]
 struct Program {
     ops: Vec<Op>,
-    /// The value references of every get and set, one after the other.
-    vrs: Vec<u32>,
 }
 
 impl Program {
-    fn vrs(&mut self, vrs: &[u32]) -> (usize, usize) {
-        let at = self.vrs.len();
-        self.vrs.extend_from_slice(vrs);
-        (at, self.vrs.len())
-    }
-
     /// The gets of `stage` (with `recording`, the extended ones that also read the recorded
     /// outputs) and the copies from outputs to inputs.
     fn gets(&mut self, stage: &Stage, recording: bool) {
         for b in &stage.gets {
             match &b.wide {
                 Some(w) if recording => {
-                    let vrs = self.vrs(&w.vrs);
                     self.ops.push(Op::Get {
                         component: b.component,
                         ty: b.ty,
-                        vrs,
+                        vrs: w.vrs.clone().into(),
                         offset: w.offset,
                     });
                     self.ops.push(Op::CopyRun {
@@ -1098,15 +1089,12 @@ impl Program {
                         to: b.offset,
                     });
                 }
-                _ => {
-                    let vrs = self.vrs(&b.vrs);
-                    self.ops.push(Op::Get {
-                        component: b.component,
-                        ty: b.ty,
-                        vrs,
-                        offset: b.offset,
-                    });
-                }
+                _ => self.ops.push(Op::Get {
+                    component: b.component,
+                    ty: b.ty,
+                    vrs: b.vrs.clone().into(),
+                    offset: b.offset,
+                }),
             }
         }
         for &(ty, from, to) in &stage.copies {
@@ -1117,11 +1105,10 @@ impl Program {
     /// The sets of `stage`.
     fn sets(&mut self, stage: &Stage) {
         for b in &stage.sets {
-            let vrs = self.vrs(&b.vrs);
             self.ops.push(Op::Set {
                 component: b.component,
                 ty: b.ty,
-                vrs,
+                vrs: b.vrs.clone().into(),
                 offset: b.offset,
             });
         }
@@ -1201,19 +1188,41 @@ impl Plan<'_> {
             match *op {
                 Op::Get {
                     component,
+                    ty: BaseType::Real,
+                    ref vrs,
+                    offset,
+                } => {
+                    let out = &mut self.buffers.real[offset..offset + vrs.len()];
+                    ports
+                        .get_real(component, vrs, out)
+                        .map_err(stop(component, time))?
+                }
+                Op::Set {
+                    component,
+                    ty: BaseType::Real,
+                    ref vrs,
+                    offset,
+                } => {
+                    let values = &self.buffers.real[offset..offset + vrs.len()];
+                    ports
+                        .set_real(component, vrs, values)
+                        .map_err(stop(component, time))?
+                }
+                Op::Get {
+                    component,
                     ty,
-                    vrs: (a, b),
+                    ref vrs,
                     offset,
                 } => ports
-                    .get(component, ty, &program.vrs[a..b], self.buffers, offset)
+                    .get(component, ty, vrs, self.buffers, offset)
                     .map_err(stop(component, time))?,
                 Op::Set {
                     component,
                     ty,
-                    vrs: (a, b),
+                    ref vrs,
                     offset,
                 } => ports
-                    .set(component, ty, &program.vrs[a..b], self.buffers, offset)
+                    .set(component, ty, vrs, self.buffers, offset)
                     .map_err(stop(component, time))?,
                 Op::Copy { ty, from, to } => {
                     let b = &mut *self.buffers;

@@ -76,6 +76,12 @@ pub(crate) trait Ports {
         offset: usize,
     ) -> Result<(), Self::Error>;
 
+    /// `fmi2GetReal` (the common case, without the type dispatch of [`get`](Self::get)).
+    fn get_real(&mut self, c: usize, vrs: &[u32], out: &mut [f64]) -> Result<(), Self::Error>;
+
+    /// `fmi2SetReal`.
+    fn set_real(&mut self, c: usize, vrs: &[u32], values: &[f64]) -> Result<(), Self::Error>;
+
     /// `fmi2DoStep(t, h)`.
     fn do_step(&mut self, c: usize, t: f64, h: f64) -> Result<(), Self::Error>;
 
@@ -123,6 +129,14 @@ impl<S: AsMut<dyn Slave + 'static>> Ports for TraitPorts<'_, S> {
             BaseType::Boolean => s.set_boolean(vrs, &buffers.boolean[offset..offset + n]),
             BaseType::String => Ok(()),
         }
+    }
+
+    fn get_real(&mut self, c: usize, vrs: &[u32], out: &mut [f64]) -> Result<(), SlaveError> {
+        self.0[c].as_mut().get_real(vrs, out)
+    }
+
+    fn set_real(&mut self, c: usize, vrs: &[u32], values: &[f64]) -> Result<(), SlaveError> {
+        self.0[c].as_mut().set_real(vrs, values)
     }
 
     fn do_step(&mut self, c: usize, t: f64, h: f64) -> Result<(), SlaveError> {
@@ -176,6 +190,16 @@ impl Ports for DirectPorts<'_> {
             BaseType::Boolean => s.set_boolean(vrs, &buffers.boolean[offset..offset + n]),
             BaseType::String => Ok(()),
         }
+    }
+
+    #[inline(always)]
+    fn get_real(&mut self, c: usize, vrs: &[u32], out: &mut [f64]) -> Result<(), StepFailure> {
+        self.0[c].get_real(vrs, out)
+    }
+
+    #[inline(always)]
+    fn set_real(&mut self, c: usize, vrs: &[u32], values: &[f64]) -> Result<(), StepFailure> {
+        self.0[c].set_real(vrs, values)
     }
 
     #[inline(always)]
