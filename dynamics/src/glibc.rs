@@ -1,19 +1,22 @@
-//! Bit-exact ports of the two glibc `libm` functions the models rely on, as glibc 2.28+
-//! computes them on x86-64 CPUs with FMA (the `__exp_fma` / `__pow_fma` variants its ifunc
-//! selects there; read from the disassembly of glibc 2.36's `libm.so.6`):
+//! Bit-exact ports of the glibc `libm` functions the models rely on, as glibc 2.28+ computes
+//! them on x86-64 CPUs with FMA (the `__exp_fma` / `__pow_fma` / `__sincos_fma` variants its
+//! ifunc selects there; read from the disassembly of glibc 2.36's `libm.so.6`):
 //!
 //! - [`exp`]: the RBF layers' `exp` (the learning controller vectorises it, see
 //!   `learning_controller::exp`);
 //! - [`pow2`]: `pow(x, 2.0)`, what Python's `x**2` is, which [`square_as_pow`] needs in the few
-//!   percent of cases where `x·x` may round differently.
+//!   percent of cases where `x·x` may round differently;
+//! - [`sin_cos`] (and [`sin_cos_wide`], [`sin_cos_call`]): `sin` and `cos` for the helicopter's
+//!   pitch angle and the reference's phase.
 //!
-//! Both are Szabolcs Nagy's table-driven kernels from ARM's optimized-routines (`math/exp.c`,
-//! `math/pow.c`, `exp_data.c`, `pow_log_data.c`; MIT / Apache-2.0 WITH LLVM-exception), with
-//! glibc's tables and its compiler's FMA contractions. Every FMA here is `f64::mul_add`: a
-//! hardware FMA when compiled for it and an exact software one otherwise, the same result, so
-//! these return glibc's bits on every CPU (glibc itself would use its non-FMA variants on a
-//! CPU without FMA, which can differ by an ulp). Tested against the platform's `f64::exp` and
-//! `f64::powf` bit for bit on x86-64 glibc with FMA.
+//! `exp` and `pow` are Szabolcs Nagy's table-driven kernels from ARM's optimized-routines
+//! (`math/exp.c`, `math/pow.c`, `exp_data.c`, `pow_log_data.c`; MIT / Apache-2.0 WITH
+//! LLVM-exception), `sin`/`cos` the IBM Accurate Mathematical Library's (`s_sin.c`,
+//! `s_sincos.c`), with glibc's tables and its compiler's FMA contractions. Every FMA here is
+//! `f64::mul_add`: a hardware FMA when compiled for it and an exact software one otherwise, the
+//! same result, so these return glibc's bits on every CPU (glibc itself would use its non-FMA
+//! variants on a CPU without FMA, which can differ by an ulp). Tested against the platform's
+//! `f64::exp`, `f64::powf`, `f64::sin` and `f64::cos` bit for bit on x86-64 glibc with FMA.
 //!
 //! [`square_as_pow`]: crate::helicopter::square_as_pow
 
@@ -635,50 +638,139 @@ static SINCOS_TAB: [u64; 440] = [
     0x3fe812ede9ae4ba4, 0xbc87830adf402dda, 0x3fe514f57d7bf3da, 0x3c747a108073c259,
 ];
 
-/// [`sin_cos`] outside its ported range (`k`: the high word of `|x|`).
-#[cold]
-#[inline(never)]
-fn sin_cos_outside(x: f64, k: u32) -> (f64, f64) {
-    if k < 0x3e40_0000 {
-        (x, 1.0) // |x| < 2^-27
-    } else {
-        (x.sin(), x.cos()) // |x| ≥ 0.85546875, ±∞, NaN
-    }
-}
+/// `π/2` high part (IBM `hp0`).
+const HP0: f64 = f64::from_bits(0x3ff9_21fb_5444_2d18);
+/// `π/2 − HP0` (IBM `hp1`).
+const HP1: f64 = f64::from_bits(0x3c91_a626_3314_5c07);
+/// `2/π` (IBM `hpinv`).
+const HPINV: f64 = f64::from_bits(0x3fe4_5f30_6dc9_c883);
+/// `0x1.8p52`: adding it rounds to an integer held in the low mantissa bits (IBM `toint`).
+const TOINT: f64 = f64::from_bits(0x4338_0000_0000_0000);
+/// `π/2` split into `MP1 + MP2 + PP3 + PP4` (IBM `mp1`, `mp2`, `pp3`, `pp4`), the first three
+/// with trailing zeros so `xn·MPi` is exact for the `|xn| < 2^26` of `reduce_sincos`.
+const MP1: f64 = f64::from_bits(0x3ff9_21fb_5800_0000);
+const MP2: f64 = f64::from_bits(0xbe4d_de97_3c00_0000);
+const PP3: f64 = f64::from_bits(0xbc8c_b3b3_9800_0000);
+const PP4: f64 = f64::from_bits(0xbacd_747f_23e3_2ed7);
 
-/// `(sin x, cos x)`, bit-identical to glibc's x86-64 `__sincos_fma` — and so to its `sin` and
-/// `cos` (glibc's `sincos` runs the same code as the two; LLVM turns a `sin` and a `cos` of the
-/// same argument into one `sincos` call anyway) — on any CPU.
-///
-/// The port covers `|x| < 0.85546875` (the helicopter's pitch angles), where glibc evaluates
-/// `do_sin(x, 0)` and `do_cos(x, 0)` of the IBM Accurate Mathematical Library: `|x|` split into
-/// the nearest multiple of 1/128 (table of sin, cos and their tails) and a residual with short
-/// polynomials, the sine by a Taylor polynomial for `|x| < 0.126`, with GCC's FMA contractions
-/// read from the disassembly of glibc 2.36. Other arguments go to the platform's `sin`/`cos`.
-///
-/// Always inlined, so it compiles with the caller's FMA.
+/// High word of `|x|` from which glibc leaves `do_sin(x, 0)`/`do_cos(x, 0)` (0.85546875).
+const K_SMALL_END: u32 = 0x3feb_6000;
+/// High word of `|x|` from which glibc leaves the reduction around `π/2` (about 2.426265).
+const K_MIDDLE_END: u32 = 0x4003_68fd;
+/// High word of `|x|` from which glibc takes `__branred` (about 105414350).
+const K_REDUCE_END: u32 = 0x4199_21fb;
+
+/// The table node nearest `|a|` (`|a| < 0.85546875`): `(|a| − node, sn, ssn, cs, ccs)`.
 #[inline(always)]
-pub fn sin_cos(x: f64) -> (f64, f64) {
-    let k = ((x.to_bits() >> 32) as u32) & 0x7fff_ffff;
-    // One unsigned range check for 2^-27 ≤ |x| < 0.85546875; the two other cases out of line.
-    if k.wrapping_sub(0x3e40_0000) >= 0x3feb_6000 - 0x3e40_0000 {
-        return sin_cos_outside(x, k);
-    }
-    let ax = x.abs();
-    let u = SC_BIG + ax;
+fn sincos_node(aa: f64) -> (f64, [f64; 4]) {
+    let u = SC_BIG + aa;
     let i = ((u.to_bits() as u32) << 2) as usize;
-    // The low bits of u are round(|x|·128) ≤ 109 (|x| < 109.5/128), so i + 4 ≤ 440.
-    debug_assert!(i + 4 <= SINCOS_TAB.len());
+    // The low bits of u are round(|a|·128) ≤ 109 for every caller (|a| < 109.5/128: see
+    // `sin_cos_wide`), so i + 4 ≤ 440.
+    debug_assert!(i + 4 <= SINCOS_TAB.len(), "|a| = {aa:e}");
     // SAFETY: in bounds, as just argued (saves the bounds check on every evaluation).
     let t = unsafe { SINCOS_TAB.get_unchecked(i..i + 4) };
-    let (sn, ssn, cs, ccs) = (
-        f64::from_bits(t[0]),
-        f64::from_bits(t[1]),
-        f64::from_bits(t[2]),
-        f64::from_bits(t[3]),
-    );
-    let xs = ax - (u - SC_BIG);
-    let sin = if ax < 0.126 {
+    (
+        aa - (u - SC_BIG),
+        [
+            f64::from_bits(t[0]),
+            f64::from_bits(t[1]),
+            f64::from_bits(t[2]),
+            f64::from_bits(t[3]),
+        ],
+    )
+}
+
+/// glibc's `do_sin(a, da)`: `sin(a + da)` for `|a| < 0.85546875` with a tail `da`, with GCC's
+/// FMA contractions (as in `__sincos_fma` of glibc 2.36). `xs` and `t` are
+/// [`sincos_node`]`(|a|)`, shared with [`do_cos`].
+#[inline(always)]
+fn do_sin(a: f64, da: f64, xs: f64, t: [f64; 4]) -> f64 {
+    if a.abs() < 0.126 {
+        // TAYLOR_SIN(a², a, da)
+        let xx = a * a;
+        let p = xx.mul_add(xx.mul_add(xx.mul_add(xx.mul_add(S5, S4), S3), S2), S1);
+        return a + xx.mul_add(p.mul_add(a, -(0.5 * da)), da);
+    }
+    let [sn, ssn, cs, ccs] = t;
+    let dx = if a > 0.0 { da } else { -da };
+    let xx = xs * xs;
+    let s = (xx * xs).mul_add(xx.mul_add(SN5, SN3), dx) + xs;
+    let c = dx.mul_add(xs, xx * xx.mul_add(xx.mul_add(CS6, CS4), CS2));
+    let cor = s.mul_add(cs, (-c).mul_add(sn, s.mul_add(ccs, ssn)));
+    (sn + cor).copysign(a)
+}
+
+/// glibc's `do_cos(a, da)`: `cos(a + da)`, as [`do_sin`].
+#[inline(always)]
+fn do_cos(a: f64, da: f64, xs: f64, t: [f64; 4]) -> f64 {
+    let [sn, ssn, cs, ccs] = t;
+    let xc = xs + if a < 0.0 { -da } else { da };
+    let xx = xc * xc;
+    let s = (xc * xx).mul_add(xx.mul_add(SN5, SN3), xc);
+    let c = xx * xx.mul_add(xx.mul_add(CS6, CS4), CS2);
+    let cor = (-s).mul_add(sn, (-c).mul_add(cs, (-ssn).mul_add(s, ccs)));
+    cor + cs
+}
+
+/// glibc's `reduce_sincos`: `x = n·π/2 + (a + da)` for `|x| < 105414350`, as `(a, da, n mod 4)`.
+#[inline(always)]
+fn reduce_sincos(x: f64) -> (f64, f64, u64) {
+    let t = x.mul_add(HPINV, TOINT);
+    let xn = t - TOINT;
+    let n = t.to_bits() & 3;
+    let y = (-xn).mul_add(MP2, (-xn).mul_add(MP1, x));
+    // t1 = xn·pp3; t2 = y − t1; db = (y − t2) − t1, each `− xn·c` contracted into an FMA.
+    let t2 = (-xn).mul_add(PP3, y);
+    let db = (-xn).mul_add(PP3, y - t2);
+    let b = (-xn).mul_add(PP4, t2);
+    (b, db + (-xn).mul_add(PP4, t2 - b), n)
+}
+
+/// [`sin_cos`] outside `2^-27 ≤ |x| < 0.85546875` (out of line, so the pitch-range fast path
+/// stays small).
+#[cold]
+#[inline(never)]
+fn sin_cos_outside(x: f64) -> (f64, f64) {
+    sin_cos_call(x)
+}
+
+/// [`sin_cos_wide`] as a call, compiled for FMA when the CPU has it: the same bits, for callers
+/// that are not compiled for FMA themselves (where the inlined kernels would go through a
+/// software FMA). A leaf function, so the call costs little more than the FMA check.
+#[inline(never)]
+pub fn sin_cos_call(x: f64) -> (f64, f64) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::integrator::has_fma() {
+        // SAFETY: the CPU has FMA.
+        return unsafe { sin_cos_wide_fma(x) };
+    }
+    sin_cos_wide(x)
+}
+
+/// [`sin_cos_wide`] compiled for FMA.
+///
+/// # Safety
+/// The CPU must support FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "fma")]
+unsafe fn sin_cos_wide_fma(x: f64) -> (f64, f64) {
+    sin_cos_wide(x)
+}
+
+/// glibc's `__branred` range (`|x| ≥ 105414350`), ±∞ and NaN: the platform's `sin`/`cos`.
+#[cold]
+#[inline(never)]
+fn sin_cos_platform(x: f64) -> (f64, f64) {
+    (x.sin(), x.cos())
+}
+
+/// `(sin x, cos x)` for `2^-27 ≤ |x| < 0.85546875`: `do_sin(x, 0)`, `do_cos(x, 0)`.
+#[inline(always)]
+fn sin_cos_small(x: f64) -> (f64, f64) {
+    let (xs, t) = sincos_node(x.abs());
+    let [sn, ssn, cs, ccs] = t;
+    let sin = if x.abs() < 0.126 {
         // TAYLOR_SIN(x², x, 0)
         let xx = x * x;
         let p = xx.mul_add(xx.mul_add(xx.mul_add(xx.mul_add(S5, S4), S3), S2), S1);
@@ -706,6 +798,71 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     let c = xx * xx.mul_add(xx.mul_add(CS6, CS4), CS2);
     let cor = (-s).mul_add(sn, (-c).mul_add(cs, (-ssn).mul_add(s, ccs)));
     (sin, cor + cs)
+}
+
+/// `(sin x, cos x)`, bit-identical to glibc's x86-64 `__sincos_fma` — and so to its `sin` and
+/// `cos` (glibc's `sincos` runs the same code as the two; LLVM turns a `sin` and a `cos` of the
+/// same argument into one `sincos` call anyway) — on any CPU.
+///
+/// The port covers `|x| < 105414350`, everything glibc computes without its multi-precision
+/// `__branred` reduction, in the IBM Accurate Mathematical Library's three ranges:
+/// - `|x| < 0.85546875` (the helicopter's pitch angles): `do_sin(x, 0)` and `do_cos(x, 0)`:
+///   `|x|` split into the nearest multiple of 1/128 (table of sin, cos and their tails) and a
+///   residual with short polynomials, the sine by a Taylor polynomial for `|x| < 0.126`;
+/// - `|x| < 2.426265`: the same kernels on `π/2 − |x|` as a double-double `a + da`;
+/// - `|x| < 105414350`: `x − n·π/2` with `π/2` in four parts (`reduce_sincos`), then the
+///   kernels on the quadrant's `±a ± da`.
+///
+/// GCC's FMA contractions are read from the disassembly of glibc 2.36's `__sincos_fma`. Larger
+/// arguments, ±∞ and NaN go to the platform's `sin`/`cos`.
+///
+/// Always inlined, so it compiles with the caller's FMA; only the first range is inlined, the
+/// others are a call to [`sin_cos_call`]. [`sin_cos_wide`] inlines them all.
+#[inline(always)]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    let k = ((x.to_bits() >> 32) as u32) & 0x7fff_ffff;
+    // One unsigned range check for 2^-27 ≤ |x| < 0.85546875; the other cases out of line.
+    if k.wrapping_sub(0x3e40_0000) >= K_SMALL_END - 0x3e40_0000 {
+        return sin_cos_outside(x);
+    }
+    sin_cos_small(x)
+}
+
+/// [`sin_cos`] with every ported range inlined (only `|x| ≥ 105414350`, ±∞ and NaN call out):
+/// the same bits, for callers whose arguments are mostly beyond the pitch range, such as a
+/// reference's phase `Ωt`. Compiles with the caller's FMA (slowly, through a software FMA,
+/// without one).
+#[inline(always)]
+pub fn sin_cos_wide(x: f64) -> (f64, f64) {
+    let k = ((x.to_bits() >> 32) as u32) & 0x7fff_ffff;
+    if k < K_SMALL_END {
+        if k < 0x3e40_0000 {
+            return (x, 1.0); // |x| < 2^-27 (±0 and subnormals included)
+        }
+        return sin_cos_small(x);
+    }
+    if k < K_MIDDLE_END {
+        // sin x = ±cos(π/2 − |x|), cos x = sin(π/2 − |x|), with π/2 − |x| as a + da.
+        // |a| ≤ 0x1.368fdp1 − π/2 < 0.85546 < 109.5/128, within the table.
+        let y = HP0 - x.abs();
+        let a = y + HP1;
+        let da = (y - a) + HP1;
+        let (xs, t) = sincos_node(a.abs());
+        return (do_cos(a, da, xs, t).copysign(x), do_sin(a, da, xs, t));
+    }
+    if k < K_REDUCE_END {
+        // |a| ≤ π/4 + |x|·2^-54 < 101.5/128.
+        let (b, db, n) = reduce_sincos(x);
+        // Quadrants 1 and 2 negate the argument, odd quadrants swap sine and cosine, and
+        // quadrants 2 and 3 negate the cosine kernel's result (glibc's `__sincos`).
+        let (a, da) = if n == 1 || n == 2 { (-b, -db) } else { (b, db) };
+        let (xs, t) = sincos_node(a.abs());
+        let s = do_sin(a, da, xs, t);
+        let c = do_cos(a, da, xs, t);
+        let c = if n & 2 != 0 { -c } else { c };
+        return if n & 1 != 0 { (c, s) } else { (s, c) };
+    }
+    sin_cos_platform(x)
 }
 
 #[cfg(test)]
@@ -892,6 +1049,231 @@ mod tests {
             check(1.8 * u - 0.9);
             check(0.26 * u - 0.13);
             check((u - 0.5) * 2f64.powi((xorshift(&mut s) % 40) as i32 - 38));
+        }
+    }
+
+    /// glibc's own `sincos` (what LLVM calls for a `sin` and a `cos` of one argument).
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    fn libm_sincos(x: f64) -> (f64, f64) {
+        unsafe extern "C" {
+            fn sincos(x: f64, s: *mut f64, c: *mut f64);
+        }
+        let (mut s, mut c) = (0.0, 0.0);
+        // SAFETY: glibc's `sincos` writes one double through each pointer, both valid.
+        unsafe { sincos(x, &mut s, &mut c) };
+        (s, c)
+    }
+
+    /// [`sin_cos_wide`] inlined into FMA code, as the reference uses it.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "fma")]
+    fn sin_cos_wide_fma_inlined(x: f64) -> (f64, f64) {
+        sin_cos_wide(x)
+    }
+
+    /// Checks [`sin_cos`] (its out-of-line ranges compiled for FMA), [`sin_cos_wide`] inlined
+    /// into FMA code and, every `soft_every`-th call, [`sin_cos_wide`] without FMA (a software
+    /// `fma`) against glibc's `sin`, `cos` and `sincos`: bit for bit on glibc with FMA, within
+    /// 2 ulp-ish elsewhere.
+    struct WideCheck {
+        exact: bool,
+        fma: bool,
+        calls: u64,
+        soft_every: u64,
+    }
+
+    impl WideCheck {
+        fn new(soft_every: u64) -> Self {
+            #[cfg(target_arch = "x86_64")]
+            let fma = std::arch::is_x86_feature_detected!("fma");
+            #[cfg(not(target_arch = "x86_64"))]
+            let fma = false;
+            Self {
+                exact: platform_is_glibc_fma(),
+                fma,
+                calls: 0,
+                soft_every,
+            }
+        }
+
+        fn check(&mut self, x: f64) {
+            let libm = (std::hint::black_box(x).sin(), std::hint::black_box(x).cos());
+            let mut ours = vec![("sin_cos", sin_cos(x))];
+            #[cfg(target_arch = "x86_64")]
+            if self.fma {
+                // SAFETY: the CPU has FMA.
+                ours.push(("sin_cos_wide (FMA)", unsafe { sin_cos_wide_fma_inlined(x) }));
+            }
+            if self.calls.is_multiple_of(self.soft_every) {
+                ours.push(("sin_cos_wide (no FMA)", sin_cos_wide(x)));
+            }
+            self.calls += 1;
+            for (name, (s, c)) in ours {
+                if self.exact {
+                    assert!(
+                        same(s, libm.0),
+                        "{name}: sin({x:e}) = {s:e}, libm {:e}",
+                        libm.0
+                    );
+                    assert!(
+                        same(c, libm.1),
+                        "{name}: cos({x:e}) = {c:e}, libm {:e}",
+                        libm.1
+                    );
+                } else {
+                    let tol = 4.0 * f64::EPSILON;
+                    assert!(
+                        (s - libm.0).abs() <= tol || s.is_nan(),
+                        "{name}: sin({x:e})"
+                    );
+                    assert!(
+                        (c - libm.1).abs() <= tol || c.is_nan(),
+                        "{name}: cos({x:e})"
+                    );
+                }
+            }
+            #[cfg(all(target_os = "linux", target_env = "gnu"))]
+            if self.exact {
+                let (s, c) = libm_sincos(x);
+                assert!(same(s, libm.0) && same(c, libm.1), "glibc sincos({x:e})");
+            }
+        }
+
+        fn check_pm(&mut self, x: f64) {
+            self.check(x);
+            self.check(-x);
+        }
+
+        /// `x` and its `ulps` neighbours on either side, both signs.
+        fn check_around(&mut self, x: f64, ulps: u64) {
+            let b = x.abs().to_bits();
+            for j in 0..=ulps {
+                self.check_pm(f64::from_bits(b + j));
+                if b >= j {
+                    self.check_pm(f64::from_bits(b - j));
+                }
+            }
+        }
+    }
+
+    /// Special values and the edges of every range, bit for bit.
+    #[test]
+    fn sin_cos_wide_specials_and_range_edges() {
+        let mut w = WideCheck::new(1);
+        for x in [
+            0.0,
+            5e-324,
+            1e-310,
+            f64::MIN_POSITIVE,
+            1e-300,
+            f64::MAX,
+            f64::INFINITY,
+            f64::NAN,
+            f64::from_bits(0x7ff0_0000_0000_0001), // signalling NaN pattern
+            f64::from_bits(0x7fff_ffff_ffff_ffff),
+            std::f64::consts::FRAC_PI_2,
+            std::f64::consts::PI,
+            std::f64::consts::TAU,
+            1e8,
+            105_414_350.0,
+            1e22,
+        ] {
+            w.check_pm(x);
+        }
+        // The high words where glibc changes method: 2^-26, 2^-27, 0.85546875, 2.426265,
+        // 105414350, ∞.
+        for k in [
+            0x3e40_0000_u64,
+            0x3e50_0000,
+            0x3feb_6000,
+            0x4003_68fd,
+            0x4199_21fb,
+            0x7ff0_0000,
+        ] {
+            w.check_around(f64::from_bits(k << 32), 300);
+            w.check_around(f64::from_bits((k << 32) - 1), 300);
+        }
+        // Where the Taylor branch (|a| < 0.126) starts and ends in the middle range
+        // (a = π/2 − |x|) and around quadrant centres.
+        for x in [
+            std::f64::consts::FRAC_PI_2 - 0.126,
+            std::f64::consts::FRAC_PI_2 + 0.126,
+        ] {
+            w.check_around(x, 2000);
+        }
+        for n in 1..200 {
+            let c = f64::from(n) * std::f64::consts::FRAC_PI_2;
+            w.check_around(c - 0.126, 50);
+            w.check_around(c + 0.126, 50);
+            // Table nodes of the residual: c ± j/128.
+            for j in 1..=101 {
+                w.check_around(c + f64::from(j) / 128.0, 2);
+                w.check_around(c - f64::from(j) / 128.0, 2);
+            }
+        }
+    }
+
+    /// The doubles nearest the multiples of π/2 (where the reduced argument is tiniest and
+    /// the reduction's tail `da` matters most), all the way up to the `__branred` range.
+    #[test]
+    fn sin_cos_wide_near_multiples_of_half_pi() {
+        let mut w = WideCheck::new(7);
+        let mut s = 0x5eed_0f9a_1177_u64;
+        let near = |n: f64, w: &mut WideCheck| {
+            // n·π/2 in double-double, then its nearest doubles.
+            let hi = n * std::f64::consts::FRAC_PI_2;
+            let lo = n.mul_add(std::f64::consts::FRAC_PI_2, -hi) + n * HP1;
+            w.check_around(hi + lo, 3);
+        };
+        for n in 1..300_000 {
+            near(f64::from(n), &mut w);
+        }
+        for _ in 0..300_000 {
+            let n = (xorshift(&mut s) % 67_108_000) as f64;
+            near(n, &mut w);
+        }
+    }
+
+    /// Random arguments over every ported range, magnitudes log-uniform to the `__branred`
+    /// range, and random bit patterns.
+    #[test]
+    fn sin_cos_wide_matches_the_platform() {
+        let mut w = WideCheck::new(5);
+        let mut s = 0xfeed_beef_0123_4567_u64;
+        for _ in 0..1_500_000 {
+            let u = (xorshift(&mut s) >> 11) as f64 / (1u64 << 53) as f64;
+            w.check(5.0 * u - 2.5);
+            w.check(60.0 * u - 30.0);
+            w.check((u - 0.5) * 2.2e8);
+            let e = (xorshift(&mut s) % 58) as i32 - 30; // 2^-30 … 2^27
+            w.check((u - 0.5) * 2f64.powi(e));
+            w.check(f64::from_bits(xorshift(&mut s)));
+        }
+    }
+
+    /// The reference's phases Ω·t with t = k·1 ms (and t = k/1000, and t accumulated),
+    /// k up to 10^6 (1000 s), for the default Ω and a few others.
+    #[test]
+    fn sin_cos_wide_on_reference_phases() {
+        let mut w = WideCheck::new(3);
+        for omega in [
+            crate::reference::DEFAULT_OMEGA,
+            2.0,
+            0.5,
+            0.3,
+            7.0,
+            0.1 * std::f64::consts::TAU,
+        ] {
+            let mut acc = 0.0;
+            for k in 0..=1_000_000u32 {
+                let kf = f64::from(k);
+                w.check(omega * (kf * 1e-3));
+                if k % 4 == 0 {
+                    w.check(omega * (kf / 1000.0));
+                    w.check(omega * acc);
+                }
+                acc += 1e-3;
+            }
         }
     }
 }

@@ -14,6 +14,9 @@
 //! [`DEFAULT_THETA_AMP`] is) is evaluated as `(D·wave)·(π/180)`, any other as `(A·wave)·1`.
 //! The derivatives use `((D·Ω)·cos(Ωt))·(π/180)` and so on, which for Ω = 1 is exactly
 //! c4dynamics' `10 * np.cos(t) * d2r`.
+//!
+//! `sin(Ωt)` and `cos(Ωt)` are glibc's bits (what numpy's are), through the port
+//! [`crate::glibc::sin_cos_wide`] instead of a libm call.
 
 /// Degrees to radians, `π / 180`, as c4dynamics' `d2r = np.pi / 180`.
 pub const DEG_TO_RAD: f64 = std::f64::consts::PI / 180.0;
@@ -136,11 +139,48 @@ impl Reference for SinusoidalReference {
 
     /// # Panics
     /// If a slice is shorter than [`positions`](Reference::positions).
+    #[inline]
     fn sample(&self, t: f64, xd: &mut [f64], dxd: &mut [f64], ddxd: &mut [f64]) {
+        // Both bodies out of line, so this is a check and a tail call.
+        #[cfg(target_arch = "x86_64")]
+        if crate::integrator::has_fma() {
+            // SAFETY: the CPU has FMA.
+            return unsafe { self.sample_fma(t, xd, dxd, ddxd) };
+        }
+        self.sample_plain(t, xd, dxd, ddxd);
+    }
+}
+
+impl SinusoidalReference {
+    /// [`Reference::sample`] compiled for FMA, for the inlined [`sin_cos_wide`] (no other
+    /// operation changes: Rust never fuses `a·b + c` by itself).
+    ///
+    /// [`sin_cos_wide`]: crate::glibc::sin_cos_wide
+    ///
+    /// # Safety
+    /// The CPU must support FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "fma")]
+    unsafe fn sample_fma(&self, t: f64, xd: &mut [f64], dxd: &mut [f64], ddxd: &mut [f64]) {
+        self.sample_body(t, xd, dxd, ddxd);
+    }
+
+    /// [`Reference::sample`] without FMA (the kernels then use a software FMA).
+    #[inline(never)]
+    fn sample_plain(&self, t: f64, xd: &mut [f64], dxd: &mut [f64], ddxd: &mut [f64]) {
+        self.sample_body(t, xd, dxd, ddxd);
+    }
+
+    #[inline(always)]
+    fn sample_body(&self, t: f64, xd: &mut [f64], dxd: &mut [f64], ddxd: &mut [f64]) {
         let w = self.omega;
         let phase = w * t;
-        let (s, c) = (phase.sin(), phase.cos());
-        for (i, ch) in self.channels.iter().enumerate() {
+        // glibc's sin and cos, bit for bit, without the libm call.
+        let (s, c) = crate::glibc::sin_cos_wide(phase);
+        let n = self.channels.len();
+        // Sliced once, so the loop has no bounds checks.
+        let outputs = xd[..n].iter_mut().zip(&mut dxd[..n]).zip(&mut ddxd[..n]);
+        for (ch, ((xd, dxd), ddxd)) in self.channels.iter().zip(outputs) {
             let a = ch.coefficient;
             let aw = a * w;
             let aww = aw * w;
@@ -150,9 +190,9 @@ impl Reference for SinusoidalReference {
                 // d/dt A cos = −AΩ sin, d²/dt² = −AΩ² cos
                 Wave::Cos => (a * c, -aw * s, -aww * c),
             };
-            xd[i] = x * ch.scale;
-            dxd[i] = dx * ch.scale;
-            ddxd[i] = ddx * ch.scale;
+            *xd = x * ch.scale;
+            *dxd = dx * ch.scale;
+            *ddxd = ddx * ch.scale;
         }
     }
 }
@@ -198,6 +238,42 @@ mod tests {
         for i in 0..2 {
             assert!(((xp[i] - xm[i]) / (2.0 * e) - dx[i]).abs() < 1e-8);
             assert!(((dxp[i] - dxm[i]) / (2.0 * e) - ddx[i]).abs() < 1e-8);
+        }
+    }
+
+    /// The ported `sin_cos` gives the reference the platform's bits: every 1 ms sample of
+    /// 100 s, for the default and two other references.
+    #[test]
+    fn samples_match_the_platform_sin_cos() {
+        for r in [
+            SinusoidalReference::default(),
+            SinusoidalReference::helicopter(0.2, 0.3, 2.0),
+            SinusoidalReference::helicopter(DEFAULT_THETA_AMP, -0.1, 0.7),
+        ] {
+            for k in 0..=100_000u32 {
+                let t = f64::from(k) * 1e-3;
+                let phase = r.omega() * t;
+                let (s, c) = (
+                    std::hint::black_box(phase).sin(),
+                    std::hint::black_box(phase).cos(),
+                );
+                let [x, dx, ddx] = sample(&r, t);
+                for (i, ch) in r.channels().iter().enumerate() {
+                    let (a, aw) = (ch.coefficient, ch.coefficient * r.omega());
+                    let aww = aw * r.omega();
+                    let want = match ch.wave {
+                        Wave::Sin => [a * s, aw * c, -aww * s],
+                        Wave::Cos => [a * c, -aw * s, -aww * c],
+                    }
+                    .map(|v| v * ch.scale);
+                    let got = [x[i], dx[i], ddx[i]];
+                    assert_eq!(
+                        got.map(f64::to_bits),
+                        want.map(f64::to_bits),
+                        "t = {t}, i = {i}"
+                    );
+                }
+            }
         }
     }
 
