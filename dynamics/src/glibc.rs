@@ -7,16 +7,18 @@
 //! - [`pow2`]: `pow(x, 2.0)`, what Python's `x**2` is, which [`square_as_pow`] needs in the few
 //!   percent of cases where `x·x` may round differently;
 //! - [`sin_cos`] (and [`sin_cos_wide`], [`sin_cos_call`]): `sin` and `cos` for the helicopter's
-//!   pitch angle and the reference's phase.
+//!   pitch angle and the reference's phase;
+//! - [`tanh`] (with a private `expm1`): the actor's critic gate.
 //!
 //! `exp` and `pow` are Szabolcs Nagy's table-driven kernels from ARM's optimized-routines
 //! (`math/exp.c`, `math/pow.c`, `exp_data.c`, `pow_log_data.c`; MIT / Apache-2.0 WITH
 //! LLVM-exception), `sin`/`cos` the IBM Accurate Mathematical Library's (`s_sin.c`,
-//! `s_sincos.c`), with glibc's tables and its compiler's FMA contractions. Every FMA here is
+//! `s_sincos.c`), `tanh`/`expm1` fdlibm's (`s_tanh.c`, `s_expm1.c`), with glibc's tables and its compiler's FMA contractions. Every FMA here is
 //! `f64::mul_add`: a hardware FMA when compiled for it and an exact software one otherwise, the
 //! same result, so these return glibc's bits on every CPU (glibc itself would use its non-FMA
 //! variants on a CPU without FMA, which can differ by an ulp). Tested against the platform's
-//! `f64::exp`, `f64::powf`, `f64::sin` and `f64::cos` bit for bit on x86-64 glibc with FMA.
+//! `f64::exp`, `f64::powf`, `f64::sin`, `f64::cos`, `f64::tanh` and `f64::exp_m1` bit for bit
+//! on x86-64 glibc with FMA.
 //!
 //! [`square_as_pow`]: crate::helicopter::square_as_pow
 
@@ -865,6 +867,160 @@ pub fn sin_cos_wide(x: f64) -> (f64, f64) {
     sin_cos_platform(x)
 }
 
+/// `ln2` high part, trailing zeros so `k·LN2_HI` is exact (fdlibm `ln2_hi`).
+const EXPM1_LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+/// `ln2` low part (fdlibm `ln2_lo`).
+const EXPM1_LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+/// `1/ln2` (fdlibm `invln2`).
+const EXPM1_INV_LN2: f64 = f64::from_bits(0x3ff7_1547_652b_82fe);
+/// `expm1` overflow threshold (fdlibm `o_threshold`, about 709.78).
+const EXPM1_O_THRESHOLD: f64 = f64::from_bits(0x4086_2e42_fefa_39ef);
+/// Scaled coefficients `Q1 … Q5` of fdlibm's rational `expm1` kernel.
+const EXPM1_Q: [f64; 5] = [
+    f64::from_bits(0xbfa1_1111_1111_10f4),
+    f64::from_bits(0x3f5a_01a0_19fe_5585),
+    f64::from_bits(0xbf14_ce19_9eaa_dbb7),
+    f64::from_bits(0x3ed0_cfca_86e6_5239),
+    f64::from_bits(0xbe8a_fdb7_6e09_c32d),
+];
+
+/// `y` with `k` added to its exponent field (fdlibm's `SET_HIGH_WORD(y, high + (k << 20))`,
+/// wrapping like glibc's unsigned high word).
+#[inline(always)]
+fn add_to_exponent(y: f64, k: i32) -> f64 {
+    let b = y.to_bits();
+    let high = ((b >> 32) as u32).wrapping_add((k as u32) << 20);
+    f64::from_bits((u64::from(high) << 32) | (b & 0xffff_ffff))
+}
+
+/// `expm1(x) = eˣ − 1`, bit-identical to glibc 2.36's x86-64 `__expm1_fma` (fdlibm's
+/// `s_expm1.c`, with GCC's FMA contractions read from the disassembly), on any CPU.
+#[inline(always)]
+fn expm1(x: f64) -> f64 {
+    let hw = (x.to_bits() >> 32) as u32;
+    let negative = hw & 0x8000_0000 != 0;
+    let hx = hw & 0x7fff_ffff;
+    if hx >= 0x4043_687a {
+        // |x| ≥ 56·ln2
+        if hx >= 0x4086_2e42 {
+            if hx >= 0x7ff0_0000 {
+                if x.is_nan() {
+                    return x + x;
+                }
+                return if negative { -1.0 } else { x }; // expm1(±∞) = −1, +∞
+            }
+            if x > EXPM1_O_THRESHOLD {
+                return f64::INFINITY; // overflow (glibc: huge·huge)
+            }
+        }
+        if negative {
+            return -1.0; // glibc: tiny − 1
+        }
+    }
+    expm1_reduced(x, hx, negative)
+}
+
+/// [`expm1`] below its huge-argument filter (`|x| < 56·ln2`, or `x` positive and at most the
+/// overflow threshold); `hx` and `negative` are the high word of `|x|` and the sign of `x`.
+#[inline(always)]
+fn expm1_reduced(x: f64, hx: u32, negative: bool) -> f64 {
+    // Argument reduction x = k·ln2 + (hi − lo), with the rounding error of hi − lo in c.
+    let (x, c, k) = if hx > 0x3fd6_2e42 {
+        // |x| > ln2/2
+        let (hi, lo, k) = if hx < 0x3ff0_a2b2 {
+            // |x| < 1.5·ln2
+            if negative {
+                (x + EXPM1_LN2_HI, -EXPM1_LN2_LO, -1)
+            } else {
+                (x - EXPM1_LN2_HI, EXPM1_LN2_LO, 1)
+            }
+        } else {
+            // Not contracted: glibc rounds invln2·x, then adds ±0.5, then truncates.
+            let k = (EXPM1_INV_LN2 * x + if negative { -0.5 } else { 0.5 }) as i32;
+            let t = f64::from(k);
+            ((-t).mul_add(EXPM1_LN2_HI, x), t * EXPM1_LN2_LO, k)
+        };
+        let r = hi - lo;
+        (r, (hi - r) - lo, k)
+    } else if hx < 0x3c90_0000 {
+        return x; // |x| < 2^-54 (glibc: x − ((huge + x) − (huge + x)), which is x, ±0 kept)
+    } else {
+        (x, 0.0, 0)
+    };
+    let q = &EXPM1_Q;
+    let hfx = 0.5 * x;
+    let hxs = x * hfx;
+    let r1 = hxs.mul_add(q[0], 1.0);
+    let h2 = hxs * hxs;
+    let r2 = hxs.mul_add(q[2], q[1]);
+    let h4 = h2 * h2;
+    let r3 = hxs.mul_add(q[4], q[3]);
+    let r1 = h4.mul_add(r3, h2.mul_add(r2, r1));
+    let t = (-r1).mul_add(hfx, 3.0);
+    let e = hxs * ((r1 - t) / (-x).mul_add(t, 6.0));
+    if k == 0 {
+        return x - e.mul_add(x, -hxs); // c is 0
+    }
+    let e = (e - c).mul_add(x, -c) - hxs;
+    match k {
+        -1 => 0.5f64.mul_add(x - e, -0.5),
+        1 if x < -0.25 => (e - (x + 0.5)) * -2.0,
+        1 => (x - e).mul_add(2.0, 1.0),
+        _ if !(-1..=56).contains(&k) => add_to_exponent(1.0 - (e - x), k) - 1.0,
+        _ if k < 20 => {
+            let t = f64::from_bits(u64::from(0x3ff0_0000_u32 - (0x20_0000 >> k)) << 32); // 1 − 2^-k
+            add_to_exponent(t - (e - x), k)
+        }
+        _ => {
+            let t = f64::from_bits(u64::from((0x3ff - k as u32) << 20) << 32); // 2^-k
+            add_to_exponent((x - (e + t)) + 1.0, k)
+        }
+    }
+}
+
+/// `tanh(x)`, bit-identical to glibc 2.36's x86-64 `tanh` (fdlibm's `s_tanh.c`, compiled
+/// without FMA, calling the `__expm1_fma` its ifunc selects, ported as [`expm1`]), on any CPU.
+///
+/// Always inlined, so the `expm1` kernel compiles with the caller's FMA (a software FMA, the
+/// same bits, slowly, without one).
+#[inline(always)]
+pub fn tanh(x: f64) -> f64 {
+    let bits = x.to_bits();
+    let jx = (bits >> 32) as u32;
+    let ix = jx & 0x7fff_ffff;
+    let positive = jx & 0x8000_0000 == 0;
+    if ix >= 0x7ff0_0000 {
+        // tanh(±∞) = ±1, tanh(NaN) = NaN, as glibc computes them.
+        return if positive {
+            1.0 / x + 1.0
+        } else {
+            1.0 / x - 1.0
+        };
+    }
+    let ax = x.abs();
+    // glibc's branches, the common 2^-55 ≤ |x| < 1 first in one unsigned range check.
+    let z = if ix.wrapping_sub(0x3c80_0000) < 0x3ff0_0000 - 0x3c80_0000 {
+        // −2|x| is in (−2, −2^-54]: below expm1's huge-argument filter.
+        let y = -2.0 * ax;
+        let t = expm1_reduced(y, (y.to_bits() >> 32) as u32 & 0x7fff_ffff, true);
+        -t / (t + 2.0)
+    } else if ix < 0x4036_0000 {
+        // |x| < 22
+        if bits << 1 == 0 {
+            return x; // ±0
+        }
+        if ix < 0x3c80_0000 {
+            return x * (1.0 + x); // |x| < 2^-55
+        }
+        // 1 ≤ |x| < 22
+        let t = expm1(ax + ax);
+        1.0 - 2.0 / (t + 2.0)
+    } else {
+        1.0 // |x| ≥ 22 (glibc: 1 − tiny)
+    };
+    if positive { z } else { -z }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1274,6 +1430,162 @@ mod tests {
                 }
                 acc += 1e-3;
             }
+        }
+    }
+
+    /// Checks [`tanh`] and [`expm1`] against the platform's, bit for bit on glibc with FMA,
+    /// each both inlined into FMA code and without FMA (a software `fma`).
+    struct HyperbolicCheck {
+        exact: bool,
+        fma: bool,
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "fma")]
+    fn tanh_expm1_fma(x: f64) -> (f64, f64) {
+        (tanh(x), expm1(x))
+    }
+
+    impl HyperbolicCheck {
+        fn new() -> Self {
+            #[cfg(target_arch = "x86_64")]
+            let fma = std::arch::is_x86_feature_detected!("fma");
+            #[cfg(not(target_arch = "x86_64"))]
+            let fma = false;
+            Self {
+                exact: platform_is_glibc_fma(),
+                fma,
+            }
+        }
+
+        fn check(&self, x: f64) {
+            let libm = (
+                std::hint::black_box(x).tanh(),
+                std::hint::black_box(x).exp_m1(),
+            );
+            let mut ours = vec![("no FMA", (tanh(x), expm1(x)))];
+            #[cfg(target_arch = "x86_64")]
+            if self.fma {
+                // SAFETY: the CPU has FMA.
+                ours.push(("FMA", unsafe { tanh_expm1_fma(x) }));
+            }
+            for (name, (t, e)) in ours {
+                if self.exact {
+                    assert!(
+                        same(t, libm.0),
+                        "{name}: tanh({x:e}) = {t:e}, libm {:e}",
+                        libm.0
+                    );
+                    assert!(
+                        same(e, libm.1),
+                        "{name}: expm1({x:e}) = {e:e}, libm {:e}",
+                        libm.1
+                    );
+                } else {
+                    assert!(
+                        (t - libm.0).abs() <= 2.0 * f64::EPSILON || t.is_nan(),
+                        "tanh({x:e})"
+                    );
+                    assert!(
+                        (e - libm.1).abs() <= 2.0 * f64::EPSILON * libm.1.abs().max(1.0)
+                            || !libm.1.is_finite(),
+                        "expm1({x:e})"
+                    );
+                }
+            }
+        }
+
+        fn check_around(&self, x: f64, ulps: u64) {
+            let b = x.abs().to_bits();
+            for j in 0..=ulps {
+                for bits in [b + j, b.saturating_sub(j)] {
+                    self.check(f64::from_bits(bits));
+                    self.check(-f64::from_bits(bits));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn tanh_and_expm1_by_hand_and_special_cases() {
+        assert_eq!(tanh(0.0).to_bits(), 0.0f64.to_bits());
+        assert_eq!(tanh(-0.0).to_bits(), (-0.0f64).to_bits());
+        assert_eq!(tanh(f64::INFINITY), 1.0);
+        assert_eq!(tanh(f64::NEG_INFINITY), -1.0);
+        assert_eq!(tanh(30.0), 1.0);
+        assert_eq!(tanh(-1e300), -1.0);
+        assert_eq!(tanh(5e-324), 5e-324);
+        assert!(tanh(f64::NAN).is_nan());
+        assert!((tanh(0.5) - 0.46211715726000974).abs() <= f64::EPSILON);
+        assert_eq!(expm1(-0.0).to_bits(), (-0.0f64).to_bits());
+        assert_eq!(expm1(f64::NEG_INFINITY), -1.0);
+        assert_eq!(expm1(f64::INFINITY), f64::INFINITY);
+        assert_eq!(expm1(710.0), f64::INFINITY);
+        assert_eq!(expm1(-50.0), -1.0);
+        assert!(expm1(f64::NAN).is_nan());
+        assert!((expm1(1.0) - (std::f64::consts::E - 1.0)).abs() <= 2.0 * f64::EPSILON);
+    }
+
+    /// The edges of every branch of `tanh` and `expm1`, subnormals, ±0, ±∞ and NaN.
+    #[test]
+    fn tanh_and_expm1_edges_match_the_platform() {
+        let w = HyperbolicCheck::new();
+        for x in [
+            0.0,
+            5e-324,
+            1e-310,
+            f64::MIN_POSITIVE,
+            f64::MAX,
+            f64::INFINITY,
+            f64::NAN,
+            f64::from_bits(0x7ff0_0000_0000_0001),
+            EXPM1_O_THRESHOLD,
+            709.0,
+            -745.2,
+        ] {
+            w.check(x);
+            w.check(-x);
+        }
+        // High words where tanh (2^-55, 1, 22, ∞) and expm1 (2^-54, ln2/2, 1.5·ln2, 56·ln2,
+        // 709.78) change branch.
+        for k in [
+            0x3c80_0000_u64,
+            0x3ff0_0000,
+            0x4036_0000,
+            0x7ff0_0000,
+            0x3c90_0000,
+            0x3fd6_2e42,
+            0x3fd6_2e43,
+            0x3ff0_a2b2,
+            0x4043_687a,
+            0x4086_2e42,
+        ] {
+            w.check_around(f64::from_bits(k << 32), 200);
+            w.check_around(f64::from_bits((k << 32) - 1), 200);
+        }
+        // Where expm1's k changes (x = (k ± ½)·ln2) and its scaling branches switch
+        // (k = ±1, ±2, 19/20, 56/57), and the corresponding tanh arguments x/2.
+        for k in -60..=1030 {
+            let x = (f64::from(k) + 0.5) * std::f64::consts::LN_2;
+            w.check_around(x, 20);
+            w.check_around(0.5 * x, 20);
+        }
+        w.check_around(-0.25, 50);
+    }
+
+    /// Random arguments over the ranges tanh and expm1 treat differently.
+    #[test]
+    fn tanh_and_expm1_match_the_platform() {
+        let w = HyperbolicCheck::new();
+        let mut s = 0x7a4e_11ee_d00d_5eed_u64;
+        for _ in 0..1_000_000 {
+            let u = (xorshift(&mut s) >> 11) as f64 / (1u64 << 53) as f64;
+            w.check(4.0 * u - 2.0);
+            w.check(50.0 * u - 25.0);
+            w.check(1500.0 * u - 750.0);
+            let e = (xorshift(&mut s) % 70) as i32 - 60; // 2^-60 … 2^10
+            w.check((u - 0.5) * 2f64.powi(e));
+            w.check(f64::from_bits(xorshift(&mut s)));
         }
     }
 }

@@ -4,9 +4,13 @@
 use nalgebra::{DMatrix, DVector};
 
 /// Critic gate of the actor's learning rate: `g(φ) = 1 + κ·tanh(−φ)`.
-#[inline]
+///
+/// `tanh` is [`dynamics::glibc::tanh`], glibc's bits (what numpy's are) without the libm call.
+/// Always inlined, so it compiles with the caller's FMA (the controller's AVX2 + FMA sample;
+/// elsewhere through a software FMA, the same bits).
+#[inline(always)]
 pub fn actor_gate(phi: f64, kappa: f64) -> f64 {
-    1.0 + kappa * (-phi).tanh()
+    1.0 + kappa * dynamics::glibc::tanh(-phi)
 }
 
 /// One actor update written into `wa_new` (`Na × n`, no allocation):
@@ -244,6 +248,38 @@ mod tests {
         assert_eq!(actor_gate(0.0, 1.0), 1.0);
         assert!((actor_gate(1.0, 0.5) - (1.0 - 0.5 * 1f64.tanh())).abs() < 1e-16);
         assert!(actor_gate(-1e9, 1.0) == 2.0);
+    }
+
+    /// The ported `tanh` keeps the gate the platform's bits (`dynamics::glibc` tests `tanh`
+    /// itself on millions of arguments).
+    #[test]
+    fn gate_matches_the_platform_tanh() {
+        let mut s = 0x1357_9bdf_2468_ace0_u64;
+        for k in 0..200_000 {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            let u = (s >> 11) as f64 / (1u64 << 53) as f64;
+            let phi = match k % 3 {
+                0 => 3.0 * u - 0.5,
+                1 => 40.0 * u - 20.0,
+                _ => u * 2f64.powi((k % 60) - 50),
+            };
+            for kappa in [1.0, 0.5, 2.5] {
+                let want = 1.0 + kappa * std::hint::black_box(-phi).tanh();
+                let got = actor_gate(phi, kappa);
+                #[cfg(all(target_os = "linux", target_env = "gnu", target_arch = "x86_64"))]
+                if std::arch::is_x86_feature_detected!("fma") {
+                    assert_eq!(
+                        got.to_bits(),
+                        want.to_bits(),
+                        "phi = {phi:e}, kappa = {kappa}"
+                    );
+                    continue;
+                }
+                assert!((got - want).abs() <= 4.0 * f64::EPSILON, "phi = {phi:e}");
+            }
+        }
     }
 
     #[test]
