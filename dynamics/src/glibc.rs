@@ -979,7 +979,8 @@ fn expm1_reduced(x: f64, hx: u32, negative: bool) -> f64 {
 }
 
 /// `tanh(x)`, bit-identical to glibc 2.36's x86-64 `tanh` (fdlibm's `s_tanh.c`, compiled
-/// without FMA, calling the `__expm1_fma` its ifunc selects, ported as [`expm1`]), on any CPU.
+/// without FMA, calling the `__expm1_fma` its ifunc selects, ported as a private `expm1`), on
+/// any CPU.
 ///
 /// Always inlined, so the `expm1` kernel compiles with the caller's FMA (a software FMA, the
 /// same bits, slowly, without one).
