@@ -18,6 +18,13 @@
 //!    - Jacobi: read every connected output, record row k, set every input, step every slave.
 //! 4. At t_N = t_end: propagate once more (no step) and record the final row.
 //!
+//! `build` also compiles the exchanges into flat lists of operations (gets, copies, sets, the
+//! record point), one for initialization and one each for a communication point with and without
+//! a recorded row, so the loop runs through a list instead of walking stages and batches. The
+//! loop reaches the slaves through the crate's `ports`: straight to the FMUs' C functions
+//! ([`fmi2::import::StepCalls`]) when every component is an FMU, through the [`Slave`] trait
+//! otherwise; both run the same lists.
+//!
 //! A failing call stops the run with a [`MasterError::Slave`] naming the component, the FMI
 //! function, the time, the status and the FMU's last log lines; observers are finished first, so
 //! rows written before the failure are kept.
