@@ -31,6 +31,26 @@ struct Sample {
     note: &'static str,
     walls: Vec<f64>,
     steps: usize,
+    /// For a run timed fewer times than the others (the original Python): the orchestrated
+    /// loop (CSV every step) timed right after each of its runs, so that its speed-up is a
+    /// median of paired ratios too.
+    paired: Vec<f64>,
+}
+
+/// The orchestrated run's speed-up over `slow`: paired with the orchestrated runs made right
+/// after `slow`'s own when there are such, else through [`ratio`].
+fn speed_up(slow: &Sample, orchestrated: &Sample) -> f64 {
+    if slow.paired.len() == slow.walls.len() && !slow.paired.is_empty() {
+        let r: Vec<f64> = slow
+            .walls
+            .iter()
+            .zip(&slow.paired)
+            .map(|(s, o)| s / o)
+            .collect();
+        median(&r)
+    } else {
+        ratio(slow, orchestrated)
+    }
 }
 
 fn median(v: &[f64]) -> f64 {
@@ -204,7 +224,7 @@ fn targets(b1: &[Sample]) -> Vec<String> {
     if let Some(original) = find("original notebook") {
         line(
             "speed-up over the original notebook",
-            ratio(original, orchestrated),
+            speed_up(original, orchestrated),
             400.0,
             true,
         );
@@ -306,30 +326,35 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
             note: "loop only",
             walls: Vec::new(),
             steps,
+            paired: Vec::new(),
         },
         Sample {
             name: "orchestrator, both FMUs",
             note: "loop only (--timing-json), CSV every step",
             walls: Vec::new(),
             steps,
+            paired: Vec::new(),
         },
         Sample {
             name: "orchestrator, no per-step output",
             note: "loop only (--timing-json), one CSV row at the stop time",
             walls: Vec::new(),
             steps,
+            paired: Vec::new(),
         },
         Sample {
             name: "orchestrator CLI, end to end",
             note: "process: unzip, load, init, loop, CSV",
             walls: Vec::new(),
             steps,
+            paired: Vec::new(),
         },
         Sample {
             name: "fmpy master loop, same FMUs",
             note: "master_loop.run(): load, init, loop",
             walls: Vec::new(),
             steps,
+            paired: Vec::new(),
         },
     ];
     let csv = out_dir.join("orchestrator.csv");
@@ -378,9 +403,22 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
                 .context("fmpy timer printed no wall_s")?,
         );
     }
-    // The original Python is slow (~7 s per 25 s run): one repetition each. The notebook itself
-    // (its loop on c4dynamics, `notebook.py`) is the baseline of DESIGN §10; the replica
-    // (`original.py`, the same maths on plain numpy) shows what c4dynamics' state machinery costs.
+    // The original Python is slow (7–11 s per 25 s run on this machine): three repetitions
+    // (one with --quick), each followed at once by an orchestrated run, so that its speed-up is
+    // a median of paired ratios like the others (a shared machine's slow stretch lasting
+    // seconds would otherwise land on one side only). The notebook itself (its loop on
+    // c4dynamics, `notebook.py`) is the baseline of DESIGN §10; the replica (`original.py`,
+    // the same maths on plain numpy) shows what c4dynamics' state machinery costs.
+    let python_reps = if quick { 1 } else { 3 };
+    let orchestrated_loop = || -> Result<f64> {
+        output(
+            orchestrator_run(&orch_bin, &system, stop_time, true, &csv)
+                .arg("--timing-json")
+                .arg(&timing),
+        )?;
+        let t: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&timing)?)?;
+        t["loop_s"].as_f64().context("timing JSON has no loop_s")
+    };
     let mut original_notes = Vec::new();
     for (name, script, note) in [
         (
@@ -394,17 +432,29 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
             "loop only: same maths, no c4dynamics",
         ),
     ] {
-        match python_wall(&python, &r.join(script), stop_time)? {
-            Some(wall) => b1.push(Sample {
-                name,
-                note,
-                walls: vec![wall],
-                steps,
-            }),
-            None => original_notes.push(format!(
+        let mut sample = Sample {
+            name,
+            note,
+            walls: Vec::new(),
+            steps,
+            paired: Vec::new(),
+        };
+        for _ in 0..python_reps {
+            match python_wall(&python, &r.join(script), stop_time)? {
+                Some(wall) => {
+                    sample.walls.push(wall);
+                    sample.paired.push(orchestrated_loop()?);
+                }
+                None => break,
+            }
+        }
+        if sample.walls.is_empty() {
+            original_notes.push(format!(
                 "{name} skipped: {script} cannot import its packages (c4dynamics, numpy, \
                  scipy) in .venv"
-            )),
+            ));
+        } else {
+            b1.push(sample);
         }
     }
     let original_note = original_notes.join("; ");
