@@ -3,10 +3,10 @@
 //! - [`TraitPorts`]: every call through the [`Slave`] trait (any component: FMUs, mocks, …).
 //! - [`DirectPorts`]: when every component is an FMU, the per-step calls go straight to the
 //!   FMUs' C entry points ([`StepCalls`]). The trait path converts every status into a large
-//!   `Result` in three layers (master, [`FmuSlave`](crate::fmu_slave::FmuSlave), importer); a
-//!   step of the helicopter makes six calls, and those layers cost about as much as the calls
-//!   themselves. A failure is a two-word [`StepFailure`] that the master turns into the full
-//!   [`SlaveError`] (with the FMU's log) after leaving the loop.
+//!   `Result` in three layers (master, [`FmuSlave`](crate::fmu_slave::FmuSlave), importer), about
+//!   80 instructions per call on top of the FMU's own work, measured with callgrind; a step of
+//!   the helicopter makes six calls. A failure is a two-word [`StepFailure`] that the master
+//!   turns into the full [`SlaveError`] (with the FMU's log) after leaving the loop.
 //!
 //! The master's exchange code is generic over [`Ports`], so both paths run the same logic.
 
