@@ -634,6 +634,31 @@ struct Batch {
     wide: Option<WideGet>,
 }
 
+impl Batch {
+    /// Append `vr` to the batch of `(component, ty)` in `batches`, made at the end if there is
+    /// none yet (first-seen order); returns (batch, position in it).
+    fn append(batches: &mut Vec<Batch>, component: usize, ty: BaseType, vr: u32) -> (usize, usize) {
+        let b = match batches
+            .iter()
+            .position(|b| b.component == component && b.ty == ty)
+        {
+            Some(b) => b,
+            None => {
+                batches.push(Batch {
+                    component,
+                    ty,
+                    vrs: Vec::new(),
+                    offset: 0,
+                    wide: None,
+                });
+                batches.len() - 1
+            }
+        };
+        batches[b].vrs.push(vr);
+        (b, batches[b].vrs.len() - 1)
+    }
+}
+
 /// A get batch's value references followed by recorded-only outputs, read into their own
 /// region of the exchange buffers; the first `vrs.len()` of the batch are then copied to the
 /// batch's usual region.
@@ -663,24 +688,7 @@ impl Stage {
         let mut get_slot: HashMap<VarRef, (usize, usize)> = HashMap::new();
         let group = |batches: &mut Vec<Batch>, r: VarRef, ty: BaseType| -> (usize, usize) {
             let vr = sys.var(r).value_reference;
-            let b = match batches
-                .iter()
-                .position(|b| b.component == r.component && b.ty == ty)
-            {
-                Some(b) => b,
-                None => {
-                    batches.push(Batch {
-                        component: r.component,
-                        ty,
-                        vrs: Vec::new(),
-                        offset: 0,
-                        wide: None,
-                    });
-                    batches.len() - 1
-                }
-            };
-            batches[b].vrs.push(vr);
-            (b, batches[b].vrs.len() - 1)
+            Batch::append(batches, r.component, ty, vr)
         };
         let mut get_pos = Vec::new();
         let mut set_pos = Vec::new();
@@ -858,24 +866,8 @@ impl RecordPlan {
                     at.push(Slot::Piggyback(e, extensions[e].2.len() - 1));
                     continue;
                 }
-                let b = match batches
-                    .iter()
-                    .position(|b| b.component == r.component && b.ty == ty)
-                {
-                    Some(b) => b,
-                    None => {
-                        batches.push(Batch {
-                            component: r.component,
-                            ty,
-                            vrs: Vec::new(),
-                            offset: 0,
-                            wide: None,
-                        });
-                        batches.len() - 1
-                    }
-                };
-                batches[b].vrs.push(vr);
-                at.push(Slot::Own(b, batches[b].vrs.len() - 1));
+                let (b, i) = Batch::append(&mut batches, r.component, ty, vr);
+                at.push(Slot::Own(b, i));
             }
         }
         // Lay out the extended gets: (type, offset of the first extra value) per extension.

@@ -60,21 +60,9 @@ impl<M, T> TypedDispatch<M, T> {
         self.get.get(vr as usize).copied().flatten()
     }
 
-    /// The setter of `vr` in `phase`, `None` if `vr` is unknown, of another type, or may not
-    /// be set in that phase.
-    #[inline]
-    pub fn setter(&self, phase: SetPhase, vr: u32) -> Option<Setter<M, T>> {
-        self.setters(phase).get(vr as usize).copied().flatten()
-    }
-
-    /// The whole setter table of `phase`, index = value reference (for a caller that checks
-    /// every value reference once and then sets without looking again).
-    #[inline]
-    pub fn setters(&self, phase: SetPhase) -> &[Option<Setter<M, T>>] {
-        &self.set[phase as usize]
-    }
-
-    /// [`Self::setters`] of the phase an instance in `state` sets in. That phase's index is
+    /// The setter table of the phase an instance in `state` sets in, index = value reference
+    /// (for a caller that checks every value reference once and then sets without looking
+    /// again). That phase's index is
     /// `min(state, 2)`: Instantiated and InitializationMode are the first two states and
     /// every later one sets as Stepping (a test in `instance` pins this). A plain index,
     /// because a match from state to phase compiles to a chain of conditional moves.

@@ -420,11 +420,6 @@ impl<M: Model> Instance<M> {
         Ok((worst, &self.strings))
     }
 
-    #[inline]
-    fn set_phase(&self) -> SetPhase {
-        set_phase_of(self.state)
-    }
-
     /// Check every value reference before setting any, so a refused call changes nothing
     /// (the string path; the numeric types go through [`Self::set_values`]).
     fn check_settable(
@@ -435,7 +430,7 @@ impl<M: Model> Instance<M> {
         ty: BaseType,
     ) -> Result<(), Failure> {
         self.check_set_call(function, vrs.len(), n_values)?;
-        let phase = self.set_phase();
+        let phase = set_phase_of(self.state);
         for vr in vrs {
             let v = self.variable(*vr, ty, function)?;
             if !v.settable(phase) {
@@ -728,15 +723,7 @@ mod tests {
     #[test]
     fn the_set_phase_index_is_the_state_capped_at_two() {
         // `TypedDispatch::setters_in` indexes the phase tables by `min(state, 2)`.
-        for s in [
-            InstanceState::Instantiated,
-            InstanceState::InitializationMode,
-            InstanceState::StepComplete,
-            InstanceState::StepFailed,
-            InstanceState::Terminated,
-            InstanceState::Error,
-            InstanceState::Fatal,
-        ] {
+        for s in InstanceState::ALL {
             assert_eq!(set_phase_of(s) as usize, (s as usize).min(2), "{s}");
         }
     }

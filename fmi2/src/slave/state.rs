@@ -24,6 +24,19 @@ pub enum InstanceState {
     Fatal,
 }
 
+impl InstanceState {
+    /// Every state, in declaration order.
+    pub const ALL: [InstanceState; 7] = [
+        InstanceState::Instantiated,
+        InstanceState::InitializationMode,
+        InstanceState::StepComplete,
+        InstanceState::StepFailed,
+        InstanceState::Terminated,
+        InstanceState::Error,
+        InstanceState::Fatal,
+    ];
+}
+
 impl fmt::Display for InstanceState {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(match self {
@@ -107,15 +120,7 @@ mod tests {
 
     #[test]
     fn reset_is_always_allowed_and_get_is_not_before_initialization() {
-        for s in [
-            InstanceState::Instantiated,
-            InstanceState::InitializationMode,
-            InstanceState::StepComplete,
-            InstanceState::StepFailed,
-            InstanceState::Terminated,
-            InstanceState::Error,
-            InstanceState::Fatal,
-        ] {
+        for s in InstanceState::ALL {
             assert!(s.allows(Call::Reset), "{s}");
         }
         assert!(!InstanceState::Instantiated.allows(Call::Get));
