@@ -281,6 +281,12 @@ fn instructions_per_step(
     Ok(Some((count(long)? - count(short)?) / (long - short) as f64))
 }
 
+/// The stepping loop's wall time from the file `orchestrator run --timing-json` wrote.
+fn loop_seconds(timing: &Path) -> Result<f64> {
+    let t: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(timing)?)?;
+    t["loop_s"].as_f64().context("timing JSON has no loop_s")
+}
+
 /// `orchestrator -q run SYSTEM` for `stop_time` s in 1 ms steps, writing a CSV row every step
 /// or only the final one.
 fn orchestrator_run(
@@ -374,10 +380,7 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
                 .arg("--timing-json")
                 .arg(&timing),
         )?;
-        let t: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&timing)?)?;
-        b1[1]
-            .walls
-            .push(t["loop_s"].as_f64().context("timing JSON has no loop_s")?);
+        b1[1].walls.push(loop_seconds(&timing)?);
         b1[3].walls.push(w);
         // The same run recording only the final row: the co-simulation without result output.
         output(
@@ -391,10 +394,7 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
             .arg("--timing-json")
             .arg(&timing),
         )?;
-        let t: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&timing)?)?;
-        b1[2]
-            .walls
-            .push(t["loop_s"].as_f64().context("timing JSON has no loop_s")?);
+        b1[2].walls.push(loop_seconds(&timing)?);
         let out = output(Command::new(&python).args(["-c", &fmpy_timer]))?;
         let v: serde_json::Value = serde_json::from_str(out.trim())?;
         b1[4].walls.push(
@@ -416,8 +416,7 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
                 .arg("--timing-json")
                 .arg(&timing),
         )?;
-        let t: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&timing)?)?;
-        t["loop_s"].as_f64().context("timing JSON has no loop_s")
+        loop_seconds(&timing)
     };
     let mut original_notes = Vec::new();
     for (name, script, note) in [
