@@ -934,11 +934,16 @@ pub struct RunSummary {
     pub steps: u64,
     /// The grid.
     pub grid: Grid,
-    /// Wall time of initialization plus stepping.
+    /// Wall time of initialization, stepping and finishing the observers.
     pub wall_time: Duration,
     /// Wall time of the stepping loop alone: the N communication steps (exchange, record,
     /// `fmi2DoStep`) and the final exchange at t_end; initialization not included.
     pub loop_time: Duration,
+    /// Wall time of finishing the observers after `fmi2Terminate`: flushing, and for an
+    /// observer that works on its own thread (a background CSV writer), waiting for the rows
+    /// it had not yet written when the loop ended. `loop_time + finish_time` is how long the
+    /// results took to be complete after initialization.
+    pub finish_time: Duration,
 }
 
 /// A built system, ready to run.
@@ -1417,12 +1422,14 @@ impl Master {
         self.ran = true;
         self.last_time = grid.start;
         let result = self.run_inner(experiment, &grid, observers);
+        let finishing = Instant::now();
         let mut finish_error = None;
         for o in observers.iter_mut() {
             if let Err(e) = o.finish() {
                 finish_error.get_or_insert(e);
             }
         }
+        let finish_time = finishing.elapsed();
         let loop_time = result?;
         if let Some(e) = finish_error {
             return Err(e.into());
@@ -1432,6 +1439,7 @@ impl Master {
             grid,
             wall_time: started.elapsed(),
             loop_time,
+            finish_time,
         })
     }
 

@@ -176,8 +176,10 @@ pub struct RunArgs {
     #[arg(long, short = 'o', value_name = "FILE", default_value = "results.csv")]
     pub output: PathBuf,
     /// Also write the run's timing as JSON: {"steps", "loop_s" (the stepping loop alone),
-    /// "init_s" (setup and initialization), "total_s" (the whole command: loading and
-    /// extracting the FMUs, instantiating, running, flushing the CSV), "us_per_step"}.
+    /// "finish_s" (after fmi2Terminate: the CSV writer writing the rows it had not yet written
+    /// when the loop ended, and flushing), "init_s" (setup and initialization), "total_s" (the whole
+    /// command: loading and extracting the FMUs, instantiating, running, flushing the CSV),
+    /// "us_per_step" (of the loop)}.
     #[arg(long, value_name = "FILE")]
     pub timing_json: Option<PathBuf>,
 }
@@ -522,12 +524,16 @@ pub fn run(a: &RunArgs) -> Result<RunReport> {
         Ok(summary) => {
             let total_time = started.elapsed();
             let loop_s = summary.loop_time.as_secs_f64();
+            let finish_s = summary.finish_time.as_secs_f64();
+            let init_s = summary
+                .wall_time
+                .saturating_sub(summary.loop_time + summary.finish_time)
+                .as_secs_f64();
             log::info!(
-                "simulated {} steps in {loop_s:.4} s ({:.3} µs/step); initialization {:.4} s, \
-                 whole command {:.4} s",
+                "simulated {} steps in {loop_s:.4} s ({:.3} µs/step); results finished {finish_s:.4} s \
+                 later; initialization {init_s:.4} s, whole command {:.4} s",
                 summary.steps,
                 loop_s * 1e6 / summary.steps.max(1) as f64,
-                (summary.wall_time - summary.loop_time).as_secs_f64(),
                 total_time.as_secs_f64()
             );
             say!(
@@ -541,7 +547,8 @@ pub fn run(a: &RunArgs) -> Result<RunReport> {
                 let json = serde_json::json!({
                     "steps": summary.steps,
                     "loop_s": loop_s,
-                    "init_s": (summary.wall_time - summary.loop_time).as_secs_f64(),
+                    "finish_s": finish_s,
+                    "init_s": init_s,
                     "total_s": total_time.as_secs_f64(),
                     "us_per_step": loop_s * 1e6 / summary.steps.max(1) as f64,
                 });

@@ -9,6 +9,8 @@
 use std::fs::File;
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::mpsc::{Receiver, SyncSender, TryRecvError};
+use std::time::Duration;
 
 use crate::observer::{Column, Grid, Observer};
 
@@ -72,6 +74,17 @@ impl<W: Write> Observer for CsvWriter<W> {
     }
 
     fn record(&mut self, _k: u64, time: f64, values: &[f64]) -> io::Result<()> {
+        self.write_row(time, values)
+    }
+
+    fn finish(&mut self) -> io::Result<()> {
+        self.out.flush()
+    }
+}
+
+impl<W: Write> CsvWriter<W> {
+    /// Write one row: `time`, then `values`.
+    fn write_row(&mut self, time: f64, values: &[f64]) -> io::Result<()> {
         let line = &mut self.line;
         line.clear();
         write_f64(line, time);
@@ -82,15 +95,10 @@ impl<W: Write> Observer for CsvWriter<W> {
         line.push(b'\n');
         self.out.write_all(line)
     }
-
-    fn finish(&mut self) -> io::Result<()> {
-        self.out.flush()
-    }
 }
 
 /// Rows handed from the stepping loop to the writer thread of a [`BackgroundCsvWriter`].
 struct Chunk {
-    steps: Vec<u64>,
     times: Vec<f64>,
     /// Row-major values, `times.len() × width`.
     values: Vec<f64>,
@@ -102,9 +110,12 @@ enum ToWriter {
 }
 
 /// Rows per chunk handed to the writer thread.
-const CHUNK_ROWS: usize = 1024;
-/// Chunks in flight (the loop blocks when the writer is this far behind).
-const CHUNKS: usize = 4;
+const CHUNK_ROWS: usize = 256;
+/// Chunks in the pool (the loop blocks only when all of them wait for the writer).
+const CHUNKS: usize = 16;
+/// How long the idle writer thread sleeps before it looks for rows again, unless the loop
+/// wakes it because half of the pool is waiting.
+const POLL: Duration = Duration::from_micros(250);
 
 /// A [`CsvWriter`] on its own thread: the stepping loop only copies each row into a chunk of
 /// preallocated buffers and hands full chunks over a bounded channel; the writer thread formats
@@ -112,6 +123,11 @@ const CHUNKS: usize = 4;
 /// [`CsvWriter`]'s. No allocation per row or per chunk once started (a fixed pool of chunks
 /// circulates). [`Observer::finish`] hands over the last rows, waits for the thread and returns
 /// its first write error, so results written before a failure of the run are kept.
+///
+/// The handover makes no system call in the common case. A writer blocked in a channel's
+/// `recv` would have to be woken by the loop at every chunk, a futex wake that cost the loop
+/// about 50 µs each on the 2-vCPU VMs measured (≈ 8 % of a 25 s run). Instead the idle writer
+/// polls every [`POLL`], and the loop wakes it only when half of the pool is waiting.
 pub struct BackgroundCsvWriter {
     interval: u64,
     steps: u64,
@@ -119,41 +135,24 @@ pub struct BackgroundCsvWriter {
     rows: usize,
     current: Option<Chunk>,
     spare: Vec<Chunk>,
-    to_writer: Option<std::sync::mpsc::SyncSender<ToWriter>>,
-    free: std::sync::mpsc::Receiver<Chunk>,
+    to_writer: Option<SyncSender<ToWriter>>,
+    free: Receiver<Chunk>,
     thread: Option<std::thread::JoinHandle<io::Result<()>>>,
+    /// Times the loop woke the writer because half of the pool was waiting, and times it had
+    /// to wait for a chunk (logged at debug level when finished).
+    wakes: u64,
+    waits: u64,
 }
 
 impl BackgroundCsvWriter {
     /// Create (truncate) `path` like [`CsvWriter::create`] and start the writer thread.
     pub fn create(path: &Path, interval: u64) -> io::Result<Self> {
-        let mut csv = CsvWriter::create(path, interval)?;
+        let csv = CsvWriter::create(path, interval)?;
         let (to_writer, rx) = std::sync::mpsc::sync_channel::<ToWriter>(CHUNKS);
-        let (give_back, free) = std::sync::mpsc::sync_channel::<Chunk>(CHUNKS + 1);
+        let (give_back, free) = std::sync::mpsc::sync_channel::<Chunk>(CHUNKS);
         let thread = std::thread::Builder::new()
             .name("csv-writer".into())
-            .spawn(move || -> io::Result<()> {
-                let mut width = 0;
-                for msg in rx {
-                    match msg {
-                        ToWriter::Start(columns, grid) => {
-                            width = columns.len();
-                            csv.start(&columns, &grid)?;
-                        }
-                        ToWriter::Rows(mut chunk) => {
-                            for (r, (&k, &t)) in chunk.steps.iter().zip(&chunk.times).enumerate() {
-                                csv.record(k, t, &chunk.values[r * width..(r + 1) * width])?;
-                            }
-                            chunk.steps.clear();
-                            chunk.times.clear();
-                            chunk.values.clear();
-                            // The loop may already have stopped taking chunks back.
-                            let _ = give_back.send(chunk);
-                        }
-                    }
-                }
-                csv.finish()
-            })?;
+            .spawn(move || write_chunks(csv, &rx, &give_back))?;
         Ok(BackgroundCsvWriter {
             interval: interval.max(1),
             steps: 0,
@@ -163,6 +162,8 @@ impl BackgroundCsvWriter {
             to_writer: Some(to_writer),
             free,
             thread: Some(thread),
+            wakes: 0,
+            waits: 0,
         })
     }
 
@@ -172,24 +173,85 @@ impl BackgroundCsvWriter {
             Some(tx) => tx.send(msg).is_ok(),
             None => false,
         };
-        if sent { Ok(()) } else { self.stopped() }
+        if sent { Ok(()) } else { Err(self.stopped()) }
+    }
+
+    /// Wake the writer thread if it sleeps (a futex wake then; an atomic store otherwise).
+    fn wake_writer(&self) {
+        if let Some(t) = &self.thread {
+            t.thread().unpark();
+        }
     }
 
     /// The writer thread is gone: wait for it and return why.
     #[cold]
-    fn stopped(&mut self) -> io::Result<()> {
-        self.join()?;
-        Err(io::Error::other("the results writer thread stopped"))
+    fn stopped(&mut self) -> io::Error {
+        match self.join() {
+            Err(e) => e,
+            Ok(()) => io::Error::other("the results writer thread stopped"),
+        }
     }
 
     /// Wait for the writer thread; its error, if any.
     fn join(&mut self) -> io::Result<()> {
         self.to_writer = None; // closes the channel: the thread finishes
+        self.wake_writer();
         match self.thread.take() {
             Some(t) => t
                 .join()
                 .unwrap_or_else(|_| Err(io::Error::other("the results writer thread panicked"))),
             None => Ok(()),
+        }
+    }
+
+    /// The chunk to fill next: a spare one, else one the writer has given back (waiting for it
+    /// when the whole pool is with the writer). Wakes the writer when half the pool waits.
+    fn next_chunk(&mut self) -> io::Result<Chunk> {
+        while let Ok(c) = self.free.try_recv() {
+            self.spare.push(c);
+        }
+        if self.spare.len() < CHUNKS / 2 {
+            self.wakes += 1;
+            self.wake_writer();
+        }
+        match self.spare.pop() {
+            Some(c) => Ok(c),
+            None => {
+                self.waits += 1;
+                match self.free.recv() {
+                    Ok(c) => Ok(c),
+                    Err(_) => Err(self.stopped()),
+                }
+            }
+        }
+    }
+}
+
+/// The writer thread: format and write the chunks from `rx`, give their buffers back, until the
+/// loop closes the channel.
+fn write_chunks(
+    mut csv: CsvWriter<BufWriter<File>>,
+    rx: &Receiver<ToWriter>,
+    give_back: &SyncSender<Chunk>,
+) -> io::Result<()> {
+    let mut width = 0;
+    loop {
+        match rx.try_recv() {
+            Ok(ToWriter::Start(columns, grid)) => {
+                width = columns.len();
+                csv.start(&columns, &grid)?;
+            }
+            Ok(ToWriter::Rows(mut chunk)) => {
+                for (r, &t) in chunk.times.iter().enumerate() {
+                    csv.write_row(t, &chunk.values[r * width..(r + 1) * width])?;
+                }
+                chunk.times.clear();
+                chunk.values.clear();
+                // The loop may already have stopped taking chunks back.
+                let _ = give_back.send(chunk);
+            }
+            Err(TryRecvError::Empty) => std::thread::park_timeout(POLL),
+            Err(TryRecvError::Disconnected) => return csv.finish(),
         }
     }
 }
@@ -199,11 +261,16 @@ impl Observer for BackgroundCsvWriter {
         self.steps = grid.steps;
         let rows = CHUNK_ROWS.min(grid.steps as usize / self.interval as usize + 2);
         self.rows = rows;
-        // The pool: one chunk being filled, the others in the free queue.
-        let chunk = || Chunk {
-            steps: Vec::with_capacity(rows),
-            times: Vec::with_capacity(rows),
-            values: Vec::with_capacity(rows * columns.len()),
+        // The pool: one chunk being filled, the others spare. Their pages are touched here, so
+        // that the loop takes no page faults filling them.
+        let chunk = || {
+            let mut c = Chunk {
+                times: vec![0.0; rows],
+                values: vec![0.0; rows * columns.len()],
+            };
+            c.times.clear();
+            c.values.clear();
+            c
         };
         self.current = Some(chunk());
         self.spare = (1..CHUNKS).map(|_| chunk()).collect();
@@ -214,22 +281,14 @@ impl Observer for BackgroundCsvWriter {
         k.is_multiple_of(self.interval) || k == self.steps
     }
 
-    fn record(&mut self, k: u64, time: f64, values: &[f64]) -> io::Result<()> {
+    fn record(&mut self, _k: u64, time: f64, values: &[f64]) -> io::Result<()> {
         let chunk = self.current.as_mut().expect("started");
-        chunk.steps.push(k);
         chunk.times.push(time);
         chunk.values.extend_from_slice(values);
         if chunk.times.len() == self.rows {
             let full = self.current.take().expect("started");
             self.send(ToWriter::Rows(full))?;
-            let next = match self.spare.pop() {
-                Some(c) => c,
-                None => match self.free.recv() {
-                    Ok(c) => c,
-                    Err(_) => return self.stopped(),
-                },
-            };
-            self.current = Some(next);
+            self.current = Some(self.next_chunk()?);
         }
         Ok(())
     }
@@ -240,6 +299,11 @@ impl Observer for BackgroundCsvWriter {
             _ => Ok(()),
         };
         let joined = self.join();
+        log::debug!(
+            "CSV writer thread: woken early {} times, the loop waited for it {} times",
+            self.wakes,
+            self.waits
+        );
         // The thread's own error explains a failed send.
         joined.and(sent)
     }
@@ -473,6 +537,55 @@ impl Observer for TimeSeries {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use fmi2::model_description::BaseType;
+
+    /// Rows handed over as fast as the loop can (far faster than they are formatted): the pool
+    /// runs empty, so the loop wakes the writer and waits for chunks to come back, and the file
+    /// is still byte for byte the CSV writer's.
+    #[test]
+    fn the_background_writer_keeps_every_row_when_the_loop_outruns_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let columns: Vec<Column> = (0..5)
+            .map(|i| Column {
+                component: "c".into(),
+                variable: format!("v{i}"),
+                base_type: BaseType::Real,
+            })
+            .collect();
+        let grid = Grid {
+            start: 0.0,
+            step: 1e-3,
+            steps: 20_000,
+        };
+        let rows: Vec<Vec<f64>> = (0..=grid.steps)
+            .map(|k| (0..5).map(|i| (k as f64 * 0.37 + i as f64).sin()).collect())
+            .collect();
+        let write = |w: &mut dyn Observer| {
+            w.start(&columns, &grid).unwrap();
+            for (k, row) in rows.iter().enumerate() {
+                w.record(k as u64, grid.time(k as u64), row).unwrap();
+            }
+            w.finish().unwrap();
+        };
+        let direct = dir.path().join("direct.csv");
+        write(&mut CsvWriter::create(&direct, 1).unwrap());
+        let background = dir.path().join("background.csv");
+        let mut b = BackgroundCsvWriter::create(&background, 1).unwrap();
+        write(&mut b);
+        assert!(
+            b.wakes > 0 && b.waits > 0,
+            "{} wakes, {} waits",
+            b.wakes,
+            b.waits
+        );
+        let (a, b) = (
+            std::fs::read(direct).unwrap(),
+            std::fs::read(background).unwrap(),
+        );
+        assert_eq!(a.len(), b.len());
+        assert!(a == b, "the files differ");
+        assert_eq!(a.iter().filter(|&&c| c == b'\n').count(), 1 + 20_001);
+    }
 
     fn same_as_debug(x: f64) {
         let mut out = Vec::new();

@@ -480,8 +480,8 @@ fn reset_runs_again_with_per_run_start_values() {
 fn the_background_csv_writer_writes_what_the_csv_writer_writes() {
     use orchestrator::results::BackgroundCsvWriter;
     let dir = tempfile::tempdir().unwrap();
-    // 3000 steps: the rows cross several chunks.
-    let exp = experiment(3.0, 0.001);
+    // 10 000 steps: the rows go round the writer's pool of chunks (16 × 256 rows) twice.
+    let exp = experiment(10.0, 0.001);
     for every in [1, 7] {
         let direct = dir.path().join(format!("direct{every}.csv"));
         let background = dir.path().join(format!("background{every}.csv"));

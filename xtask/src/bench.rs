@@ -281,10 +281,17 @@ fn instructions_per_step(
     Ok(Some((count(long)? - count(short)?) / (long - short) as f64))
 }
 
-/// The stepping loop's wall time from the file `orchestrator run --timing-json` wrote.
+/// From the file `orchestrator run --timing-json` wrote: the wall time of the stepping loop
+/// plus that of finishing the results after it (the background CSV writer writing the rows it
+/// had not yet written when the loop ended), so that a writer lagging behind the loop cannot
+/// make the loop look faster than the results are complete.
 fn loop_seconds(timing: &Path) -> Result<f64> {
     let t: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(timing)?)?;
-    t["loop_s"].as_f64().context("timing JSON has no loop_s")
+    let loop_s = t["loop_s"].as_f64().context("timing JSON has no loop_s")?;
+    let finish_s = t["finish_s"]
+        .as_f64()
+        .context("timing JSON has no finish_s")?;
+    Ok(loop_s + finish_s)
 }
 
 /// `orchestrator -q run SYSTEM` for `stop_time` s in 1 ms steps, writing a CSV row every step
@@ -336,14 +343,14 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
         },
         Sample {
             name: "orchestrator, both FMUs",
-            note: "loop only (--timing-json), CSV every step",
+            note: "loop + CSV finished (--timing-json), a row every step",
             walls: Vec::new(),
             steps,
             paired: Vec::new(),
         },
         Sample {
             name: "orchestrator, no per-step output",
-            note: "loop only (--timing-json), one CSV row at the stop time",
+            note: "loop + CSV finished (--timing-json), one row at the stop time",
             walls: Vec::new(),
             steps,
             paired: Vec::new(),
