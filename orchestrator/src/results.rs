@@ -114,8 +114,11 @@ const CHUNK_ROWS: usize = 256;
 /// Chunks in the pool (the loop blocks only when all of them wait for the writer).
 const CHUNKS: usize = 16;
 /// How long the idle writer thread sleeps before it looks for rows again, unless the loop
-/// wakes it because half of the pool is waiting.
+/// wakes it because half of the pool is waiting: [`POLL`] after it found rows, twice as long
+/// after each look that found none, up to [`POLL_MAX`] (a run writing rarely wakes it rarely).
 const POLL: Duration = Duration::from_micros(250);
+/// The longest sleep of the idle writer thread.
+const POLL_MAX: Duration = Duration::from_millis(16);
 
 /// A [`CsvWriter`] on its own thread: the stepping loop only copies each row into a chunk of
 /// preallocated buffers and hands full chunks over a bounded channel; the writer thread formats
@@ -126,8 +129,9 @@ const POLL: Duration = Duration::from_micros(250);
 ///
 /// The handover makes no system call in the common case. A writer blocked in a channel's
 /// `recv` would have to be woken by the loop at every chunk, a futex wake that cost the loop
-/// about 50 µs each on the 2-vCPU VMs measured (≈ 8 % of a 25 s run). Instead the idle writer
-/// polls every [`POLL`], and the loop wakes it only when half of the pool is waiting.
+/// about 50 µs each on the 2-vCPU VMs measured (≈ 8 % of the loop of a 25 s run). Instead the
+/// idle writer polls (every [`POLL`] while rows keep coming), and the loop wakes it only when
+/// half of the pool is waiting, or to finish.
 pub struct BackgroundCsvWriter {
     interval: u64,
     steps: u64,
@@ -235,8 +239,13 @@ fn write_chunks(
     give_back: &SyncSender<Chunk>,
 ) -> io::Result<()> {
     let mut width = 0;
+    let mut sleep = POLL;
     loop {
-        match rx.try_recv() {
+        let msg = rx.try_recv();
+        if msg.is_ok() {
+            sleep = POLL;
+        }
+        match msg {
             Ok(ToWriter::Start(columns, grid)) => {
                 width = columns.len();
                 csv.start(&columns, &grid)?;
@@ -250,7 +259,10 @@ fn write_chunks(
                 // The loop may already have stopped taking chunks back.
                 let _ = give_back.send(chunk);
             }
-            Err(TryRecvError::Empty) => std::thread::park_timeout(POLL),
+            Err(TryRecvError::Empty) => {
+                std::thread::park_timeout(sleep);
+                sleep = (sleep * 2).min(POLL_MAX);
+            }
             Err(TryRecvError::Disconnected) => return csv.finish(),
         }
     }
