@@ -659,6 +659,46 @@ fn an_fmu_failure_stops_the_run_and_keeps_the_rows_written() {
     );
 }
 
+/// `--timing-json` writes the run's timing: the loop, the finishing of the results after it,
+/// initialization and the whole command, each a part of the next; the CSV is complete.
+#[test]
+fn timing_json_splits_the_run_into_its_parts() {
+    let dir = tempfile::tempdir().unwrap();
+    let (out, timing) = (dir.path().join("r.csv"), dir.path().join("t.json"));
+    succeeds(&[
+        "-q",
+        "run",
+        system().to_str().unwrap(),
+        "--stop-time",
+        "2",
+        "-o",
+        out.to_str().unwrap(),
+        "--timing-json",
+        timing.to_str().unwrap(),
+    ]);
+    let t = json(&timing);
+    let get = |k: &str| t[k].as_f64().unwrap_or_else(|| panic!("no {k} in {t}"));
+    assert_eq!(t["steps"], 2000);
+    let (loop_s, finish_s, init_s, total_s) = (
+        get("loop_s"),
+        get("finish_s"),
+        get("init_s"),
+        get("total_s"),
+    );
+    assert!(loop_s > 0.0 && finish_s >= 0.0 && init_s > 0.0, "{t}");
+    assert!(loop_s + finish_s + init_s <= total_s, "{t}");
+    assert!(
+        (get("us_per_step") - loop_s * 1e6 / 2000.0).abs() < 1e-9,
+        "{t}"
+    );
+    let (_, rows) = csv(&out);
+    assert_eq!(
+        rows.len(),
+        2001,
+        "every row written once the command returns"
+    );
+}
+
 #[test]
 fn a_single_fmu_runs_alone_with_its_default_experiment() {
     let dir = tempfile::tempdir().unwrap();

@@ -563,20 +563,34 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
         println!("{name:<55} {us:>9.3} µs");
     }
 
-    println!("\nB3: sweep throughput");
+    println!(
+        "\nB3: sweep throughput (whole `orchestrator sweep` process, median of the repetitions)"
+    );
     let b3 = sweep(&orch_bin, &system, &out_dir, quick)?;
-    for (jobs, n, wall) in &b3 {
+    for row in &b3 {
+        let wall = median(&row.walls);
+        let (lo, hi) = spread(&row.walls);
         println!(
-            "{jobs} job(s): {n} scenarios in {wall:.2} s = {:.2} runs/s",
-            *n as f64 / wall
+            "{} job(s): {} scenarios in {wall:.2} s ({lo:.2}..{hi:.2}, {} repetition(s)) = {:.2} runs/s",
+            row.jobs,
+            row.scenarios,
+            row.walls.len(),
+            row.scenarios as f64 / wall
         );
     }
-    if b3.len() == 2 {
+    let scaling = (b3.len() == 2).then(|| {
+        let r: Vec<f64> = b3[0]
+            .walls
+            .iter()
+            .zip(&b3[1].walls)
+            .map(|(a, b)| a / b)
+            .collect();
+        median(&r)
+    });
+    if let Some(x) = scaling {
         println!(
-            "scaling {} → {} jobs: {:.2}×",
-            b3[0].0,
-            b3[1].0,
-            b3[0].2 / b3[1].2
+            "scaling {} → {} jobs: {x:.2}× (median of the per-repetition ratios)",
+            b3[0].jobs, b3[1].jobs
         );
     }
 
@@ -586,7 +600,8 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
         "b1": json_b1,
         "b2": b2.iter().map(|(n, us)| serde_json::json!({"name": n, "us": us})).collect::<Vec<_>>(),
         "b1_instructions": json_instr,
-        "b3": b3.iter().map(|(j, n, w)| serde_json::json!({"jobs": j, "scenarios": n, "wall_s": w, "runs_per_s": *n as f64 / w})).collect::<Vec<_>>(),
+        "b3": b3.iter().map(|r| serde_json::json!({"jobs": r.jobs, "scenarios": r.scenarios, "wall_s": median(&r.walls), "walls_s": r.walls, "runs_per_s": r.scenarios as f64 / median(&r.walls)})).collect::<Vec<_>>(),
+        "b3_scaling": scaling,
         "note": original_note,
         "targets": targets,
     });
@@ -596,15 +611,20 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
     Ok(())
 }
 
-/// B3: `orchestrator sweep` over generated mismatch scenarios, with 1 job and with all cores.
-fn sweep(
-    orch: &Path,
-    system: &Path,
-    out_dir: &Path,
-    quick: bool,
-) -> Result<Vec<(usize, usize, f64)>> {
+/// B3 for one number of jobs: the wall time of each repetition.
+struct SweepRow {
+    jobs: usize,
+    scenarios: usize,
+    walls: Vec<f64>,
+}
+
+/// B3: `orchestrator sweep` over generated mismatch scenarios, with 1 job and with all cores;
+/// `reps` repetitions, each running both back to back (so that their ratio, the scaling, is
+/// taken within one repetition, like the B1 ratios).
+fn sweep(orch: &Path, system: &Path, out_dir: &Path, quick: bool) -> Result<Vec<SweepRow>> {
     let n = if quick { 4 } else { 20 };
     let stop = if quick { "1" } else { "25" };
+    let reps = if quick { 1 } else { 5 };
     let scenarios = out_dir.join("scenarios.csv");
     let mut text =
         String::from("name,controller.mismatch.M,controller.mismatch.Jy,controller.learning\n");
@@ -620,24 +640,32 @@ fn sweep(
     let cores = std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1);
-    let mut rows = Vec::new();
-    for jobs in [1, cores] {
-        if rows.iter().any(|(j, _, _)| *j == jobs) {
-            continue;
+    let mut rows: Vec<SweepRow> = [1, cores]
+        .into_iter()
+        .enumerate()
+        .filter(|&(i, jobs)| i == 0 || jobs != 1)
+        .map(|(_, jobs)| SweepRow {
+            jobs,
+            scenarios: n,
+            walls: Vec::new(),
+        })
+        .collect();
+    for _ in 0..reps {
+        for row in &mut rows {
+            let dir: PathBuf = out_dir.join(format!("sweep-{}", row.jobs));
+            let (w, _) = timed(
+                Command::new(orch)
+                    .arg("-q")
+                    .arg("sweep")
+                    .arg(system)
+                    .arg("--scenarios")
+                    .arg(&scenarios)
+                    .args(["--jobs", &row.jobs.to_string(), "--stop-time", stop])
+                    .arg("--out")
+                    .arg(&dir),
+            )?;
+            row.walls.push(w);
         }
-        let dir: PathBuf = out_dir.join(format!("sweep-{jobs}"));
-        let (w, _) = timed(
-            Command::new(orch)
-                .arg("-q")
-                .arg("sweep")
-                .arg(system)
-                .arg("--scenarios")
-                .arg(&scenarios)
-                .args(["--jobs", &jobs.to_string(), "--stop-time", stop])
-                .arg("--out")
-                .arg(&dir),
-        )?;
-        rows.push((jobs, n, w));
     }
     Ok(rows)
 }
