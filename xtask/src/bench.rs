@@ -282,15 +282,19 @@ fn instructions_per_step(
 }
 
 /// From the file `orchestrator run --timing-json` wrote: the wall time of the stepping loop
-/// plus that of finishing the results after it (the background CSV writer writing the rows it
-/// had not yet written when the loop ended), so that a writer lagging behind the loop cannot
-/// make the loop look faster than the results are complete.
-fn loop_seconds(timing: &Path) -> Result<f64> {
+/// (`loop_s`), plus with `until_written` that of finishing the results after it (`finish_s`:
+/// the background CSV writer writing the rows it had not yet written when the loop ended), so
+/// that a writer lagging behind the loop cannot make a run writing every step look faster
+/// than its results are complete. The run without per-step output is timed without it: it
+/// measures the co-simulation itself, and its `finish_s` is only the writer thread's wake-up
+/// and exit for one row (about 0.4 ms on the 2-vCPU VM, 2 % of a 25 s run).
+fn loop_seconds(timing: &Path, until_written: bool) -> Result<f64> {
     let t: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(timing)?)?;
     let loop_s = t["loop_s"].as_f64().context("timing JSON has no loop_s")?;
-    let finish_s = t["finish_s"]
-        .as_f64()
-        .context("timing JSON has no finish_s")?;
+    if !until_written {
+        return Ok(loop_s);
+    }
+    let finish_s = t["finish_s"].as_f64().context("timing JSON has no finish_s")?;
     Ok(loop_s + finish_s)
 }
 
@@ -350,7 +354,7 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
         },
         Sample {
             name: "orchestrator, no per-step output",
-            note: "loop + CSV finished (--timing-json), one row at the stop time",
+            note: "loop only (--timing-json), one CSV row at the stop time",
             walls: Vec::new(),
             steps,
             paired: Vec::new(),
@@ -387,7 +391,7 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
                 .arg("--timing-json")
                 .arg(&timing),
         )?;
-        b1[1].walls.push(loop_seconds(&timing)?);
+        b1[1].walls.push(loop_seconds(&timing, true)?);
         b1[3].walls.push(w);
         // The same run recording only the final row: the co-simulation without result output.
         output(
@@ -401,7 +405,7 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
             .arg("--timing-json")
             .arg(&timing),
         )?;
-        b1[2].walls.push(loop_seconds(&timing)?);
+        b1[2].walls.push(loop_seconds(&timing, false)?);
         let out = output(Command::new(&python).args(["-c", &fmpy_timer]))?;
         let v: serde_json::Value = serde_json::from_str(out.trim())?;
         b1[4].walls.push(
@@ -423,7 +427,7 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
                 .arg("--timing-json")
                 .arg(&timing),
         )?;
-        loop_seconds(&timing)
+        loop_seconds(&timing, true)
     };
     let mut original_notes = Vec::new();
     for (name, script, note) in [
