@@ -35,18 +35,16 @@ struct Sample {
     /// loop (CSV every step) timed right after each of its runs, so that its speed-up is a
     /// median of paired ratios too.
     paired: Vec<f64>,
+    /// The same for the orchestrated loop keeping its rows in memory.
+    paired_in_memory: Vec<f64>,
 }
 
 /// The orchestrated run's speed-up over `slow`: paired with the orchestrated runs made right
-/// after `slow`'s own when there are such, else through [`ratio`].
-fn speed_up(slow: &Sample, orchestrated: &Sample) -> f64 {
-    if slow.paired.len() == slow.walls.len() && !slow.paired.is_empty() {
-        let r: Vec<f64> = slow
-            .walls
-            .iter()
-            .zip(&slow.paired)
-            .map(|(s, o)| s / o)
-            .collect();
+/// after `slow`'s own when there are such (`paired`, one of `slow`'s pairings), else through
+/// [`ratio`].
+fn speed_up(slow: &Sample, paired: &[f64], orchestrated: &Sample) -> f64 {
+    if paired.len() == slow.walls.len() && !paired.is_empty() {
+        let r: Vec<f64> = slow.walls.iter().zip(paired).map(|(s, o)| s / o).collect();
         median(&r)
     } else {
         ratio(slow, orchestrated)
@@ -213,21 +211,41 @@ fn targets(b1: &[Sample]) -> Vec<String> {
             );
         }
     }
+    // The fmpy master and the notebook keep every row in memory: their speed-ups are given
+    // against the CSV run (the default `run`, which does more) and against the run keeping its
+    // rows in memory too (the same work).
+    let in_memory = find("orchestrator, rows in memory");
     if let Some(fmpy) = find("fmpy master") {
         line(
-            "speed-up over the fmpy master",
+            "(CSV every step) speed-up over the fmpy master",
             ratio(fmpy, orchestrated),
             10.0,
             true,
         );
+        if let Some(m) = in_memory {
+            line(
+                "(rows in memory, like fmpy's) speed-up over the fmpy master",
+                ratio(fmpy, m),
+                10.0,
+                true,
+            );
+        }
     }
     if let Some(original) = find("original notebook") {
         line(
-            "speed-up over the original notebook",
-            speed_up(original, orchestrated),
+            "(CSV every step) speed-up over the original notebook",
+            speed_up(original, &original.paired, orchestrated),
             400.0,
             true,
         );
+        if let Some(m) = in_memory {
+            line(
+                "(rows in memory, like the notebook's) speed-up over the original notebook",
+                speed_up(original, &original.paired_in_memory, m),
+                400.0,
+                true,
+            );
+        }
     }
     lines
 }
@@ -294,7 +312,9 @@ fn loop_seconds(timing: &Path, until_written: bool) -> Result<f64> {
     if !until_written {
         return Ok(loop_s);
     }
-    let finish_s = t["finish_s"].as_f64().context("timing JSON has no finish_s")?;
+    let finish_s = t["finish_s"]
+        .as_f64()
+        .context("timing JSON has no finish_s")?;
     Ok(loop_s + finish_s)
 }
 
@@ -331,6 +351,7 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
     crate::pack_ssp()?;
     run(crate::cargo().args(["build", "--release", "-p", "bench", "-p", "orchestrator"]))?;
     let floor_bin = r.join("target/release/floor");
+    let in_memory_bin = r.join("target/release/in_memory");
     let orch_bin = r.join("target/release/orchestrator");
     let python = crate::python::venv_python()?;
     let plant = r.join("target/fmu/HelicopterPlant.fmu");
@@ -344,6 +365,7 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
             walls: Vec::new(),
             steps,
             paired: Vec::new(),
+            paired_in_memory: Vec::new(),
         },
         Sample {
             name: "orchestrator, both FMUs",
@@ -351,6 +373,7 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
             walls: Vec::new(),
             steps,
             paired: Vec::new(),
+            paired_in_memory: Vec::new(),
         },
         Sample {
             name: "orchestrator, no per-step output",
@@ -358,6 +381,15 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
             walls: Vec::new(),
             steps,
             paired: Vec::new(),
+            paired_in_memory: Vec::new(),
+        },
+        Sample {
+            name: "orchestrator, rows in memory",
+            note: "loop only (target/release/in_memory): every row kept, as fmpy and the notebook",
+            walls: Vec::new(),
+            steps,
+            paired: Vec::new(),
+            paired_in_memory: Vec::new(),
         },
         Sample {
             name: "orchestrator CLI, end to end",
@@ -365,6 +397,7 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
             walls: Vec::new(),
             steps,
             paired: Vec::new(),
+            paired_in_memory: Vec::new(),
         },
         Sample {
             name: "fmpy master loop, same FMUs",
@@ -372,6 +405,7 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
             walls: Vec::new(),
             steps,
             paired: Vec::new(),
+            paired_in_memory: Vec::new(),
         },
     ];
     let csv = out_dir.join("orchestrator.csv");
@@ -384,6 +418,15 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
         plant = plant.display().to_string(),
         controller = controller.display().to_string(),
     );
+    let in_memory_loop = || -> Result<f64> {
+        let out = output(
+            Command::new(&in_memory_bin)
+                .arg(&system)
+                .args(["--stop-time", &stop_time.to_string()]),
+        )?;
+        let v: serde_json::Value = serde_json::from_str(out.trim())?;
+        v["loop_s"].as_f64().context("in_memory printed no loop_s")
+    };
     for _ in 0..reps {
         b1[0].walls.push(floor_wall(&floor_bin, steps)?);
         let (w, _) = timed(
@@ -392,7 +435,7 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
                 .arg(&timing),
         )?;
         b1[1].walls.push(loop_seconds(&timing, true)?);
-        b1[3].walls.push(w);
+        b1[4].walls.push(w);
         // The same run recording only the final row: the co-simulation without result output.
         output(
             orchestrator_run(
@@ -406,9 +449,10 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
             .arg(&timing),
         )?;
         b1[2].walls.push(loop_seconds(&timing, false)?);
+        b1[3].walls.push(in_memory_loop()?);
         let out = output(Command::new(&python).args(["-c", &fmpy_timer]))?;
         let v: serde_json::Value = serde_json::from_str(out.trim())?;
-        b1[4].walls.push(
+        b1[5].walls.push(
             v["wall_s"]
                 .as_f64()
                 .context("fmpy timer printed no wall_s")?,
@@ -448,12 +492,14 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
             walls: Vec::new(),
             steps,
             paired: Vec::new(),
+            paired_in_memory: Vec::new(),
         };
         for _ in 0..python_reps {
             match python_wall(&python, &r.join(script), stop_time)? {
                 Some(wall) => {
                     sample.walls.push(wall);
                     sample.paired.push(orchestrated_loop()?);
+                    sample.paired_in_memory.push(in_memory_loop()?);
                 }
                 None => break,
             }
@@ -537,6 +583,20 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
             "orchestrator, no per-step output",
             instructions_per_step(
                 &|n| orch_cmd(n, false),
+                "orchestrator::algorithm::Master::run",
+                short,
+                long,
+            )?,
+        ),
+        (
+            "orchestrator, rows in memory",
+            instructions_per_step(
+                &|n| {
+                    let mut c = Command::new(&in_memory_bin);
+                    c.arg(&system)
+                        .args(["--stop-time", &(n as f64 * 1e-3).to_string()]);
+                    c
+                },
                 "orchestrator::algorithm::Master::run",
                 short,
                 long,
