@@ -2,7 +2,9 @@
 //! as one table and written to `target/bench/bench.json`.
 //!
 //! - B1, one scenario (the default 25 s run, learning on): the in-process floor (no FMI), the
-//!   orchestrator with both FMUs, an fmpy master loop on the same FMUs, and the original Python:
+//!   orchestrator with both FMUs (a CSV row every step, only the final row, every row kept in
+//!   memory as the Python baselines keep theirs), an fmpy master loop on the same FMUs, and the
+//!   original Python:
 //!   the notebook's loop on c4dynamics (`bench/python/notebook.py`) and its plain numpy/scipy
 //!   replica (`bench/python/original.py`). Wall time per run, µs per step, ratio to the floor;
 //!   median and spread over the repetitions; then the DESIGN §10 targets, met or not.
@@ -37,6 +39,20 @@ struct Sample {
     paired: Vec<f64>,
     /// The same for the orchestrated loop keeping its rows in memory.
     paired_in_memory: Vec<f64>,
+}
+
+impl Sample {
+    /// A row of the B1 table, not yet timed.
+    fn new(name: &'static str, note: &'static str, steps: usize) -> Sample {
+        Sample {
+            name,
+            note,
+            walls: Vec::new(),
+            steps,
+            paired: Vec::new(),
+            paired_in_memory: Vec::new(),
+        }
+    }
 }
 
 /// The orchestrated run's speed-up over `slow`: paired with the orchestrated runs made right
@@ -359,54 +375,32 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
     let system = r.join("systems/helicopter.ssd");
 
     let mut b1 = vec![
-        Sample {
-            name: "in-process floor (no FMI)",
-            note: "loop only",
-            walls: Vec::new(),
+        Sample::new("in-process floor (no FMI)", "loop only", steps),
+        Sample::new(
+            "orchestrator, both FMUs",
+            "loop + CSV finished (--timing-json), a row every step",
             steps,
-            paired: Vec::new(),
-            paired_in_memory: Vec::new(),
-        },
-        Sample {
-            name: "orchestrator, both FMUs",
-            note: "loop + CSV finished (--timing-json), a row every step",
-            walls: Vec::new(),
+        ),
+        Sample::new(
+            "orchestrator, no per-step output",
+            "loop only (--timing-json), one CSV row at the stop time",
             steps,
-            paired: Vec::new(),
-            paired_in_memory: Vec::new(),
-        },
-        Sample {
-            name: "orchestrator, no per-step output",
-            note: "loop only (--timing-json), one CSV row at the stop time",
-            walls: Vec::new(),
+        ),
+        Sample::new(
+            "orchestrator, rows in memory",
+            "loop only (target/release/in_memory): every row kept, as fmpy and the notebook",
             steps,
-            paired: Vec::new(),
-            paired_in_memory: Vec::new(),
-        },
-        Sample {
-            name: "orchestrator, rows in memory",
-            note: "loop only (target/release/in_memory): every row kept, as fmpy and the notebook",
-            walls: Vec::new(),
+        ),
+        Sample::new(
+            "orchestrator CLI, end to end",
+            "process: unzip, load, init, loop, CSV",
             steps,
-            paired: Vec::new(),
-            paired_in_memory: Vec::new(),
-        },
-        Sample {
-            name: "orchestrator CLI, end to end",
-            note: "process: unzip, load, init, loop, CSV",
-            walls: Vec::new(),
+        ),
+        Sample::new(
+            "fmpy master loop, same FMUs",
+            "master_loop.run(): load, init, loop",
             steps,
-            paired: Vec::new(),
-            paired_in_memory: Vec::new(),
-        },
-        Sample {
-            name: "fmpy master loop, same FMUs",
-            note: "master_loop.run(): load, init, loop",
-            walls: Vec::new(),
-            steps,
-            paired: Vec::new(),
-            paired_in_memory: Vec::new(),
-        },
+        ),
     ];
     let csv = out_dir.join("orchestrator.csv");
     let timing = out_dir.join("orchestrator-timing.json");
@@ -486,14 +480,7 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
             "loop only: same maths, no c4dynamics",
         ),
     ] {
-        let mut sample = Sample {
-            name,
-            note,
-            walls: Vec::new(),
-            steps,
-            paired: Vec::new(),
-            paired_in_memory: Vec::new(),
-        };
+        let mut sample = Sample::new(name, note, steps);
         for _ in 0..python_reps {
             match python_wall(&python, &r.join(script), stop_time)? {
                 Some(wall) => {
