@@ -177,9 +177,9 @@ pub struct RunArgs {
     pub output: PathBuf,
     /// Also write the run's timing as JSON: {"steps", "loop_s" (the stepping loop alone),
     /// "finish_s" (after fmi2Terminate: the CSV writer writing the rows it had not yet written
-    /// when the loop ended, and flushing), "init_s" (setup and initialization), "total_s" (the whole
-    /// command: loading and extracting the FMUs, instantiating, running, flushing the CSV),
-    /// "us_per_step" (of the loop)}.
+    /// when the loop ended, and flushing), "init_s" (setup, initialization and
+    /// fmi2Terminate), "total_s" (the whole command: loading and extracting the FMUs,
+    /// instantiating, running, flushing the CSV), "us_per_step" (of the loop)}.
     #[arg(long, value_name = "FILE")]
     pub timing_json: Option<PathBuf>,
 }

@@ -673,17 +673,21 @@ struct SweepRow {
 /// `reps` repetitions, each running both back to back (so that their ratio, the scaling, is
 /// taken within one repetition, like the B1 ratios).
 fn sweep(orch: &Path, system: &Path, out_dir: &Path, quick: bool) -> Result<Vec<SweepRow>> {
-    let n = if quick { 4 } else { 20 };
+    // 60 scenarios of 25 s: about 1 s of simulation a sweep on one core, so that the process's
+    // own start (extracting and loading the FMUs, ~35 ms) weighs little in the scaling.
+    let n = if quick { 4 } else { 60 };
     let stop = if quick { "1" } else { "25" };
     let reps = if quick { 1 } else { 5 };
     let scenarios = out_dir.join("scenarios.csv");
     let mut text =
         String::from("name,controller.mismatch.M,controller.mismatch.Jy,controller.learning\n");
     for i in 0..n {
-        let f = 1.0 + 0.02 * i as f64;
+        // Mass factors 1.0 … 1.4 and yaw-inertia factors 0.2 … 0.4, learning on and off.
+        let x = i as f64 / n as f64;
         text.push_str(&format!(
-            "s{i},{f},{},{}\n",
-            0.2 + 0.01 * i as f64,
+            "s{i},{},{},{}\n",
+            1.0 + 0.4 * x,
+            0.2 + 0.2 * x,
             i % 2 == 0
         ));
     }

@@ -2,27 +2,24 @@
 
 use std::time::Instant;
 
+use clap::Parser;
+
+/// Time the in-process closed loop (controller and plant called directly, no FMI) and print
+/// one JSON line {"wall_s", "us_per_step", "steps", "final_state"}.
+#[derive(Parser)]
+struct Args {
+    /// Communication steps of 1 ms.
+    #[arg(long, default_value_t = 25_000)]
+    steps: usize,
+    /// Learning off.
+    #[arg(long)]
+    off: bool,
+}
+
 fn main() -> anyhow::Result<()> {
-    let args: Vec<String> = std::env::args().collect();
-    let mut steps = 25_000;
-    let mut learning = true;
-    let mut i = 1;
-    while i < args.len() {
-        match args[i].as_str() {
-            "--steps" => {
-                i += 1;
-                steps = args
-                    .get(i)
-                    .ok_or_else(|| anyhow::anyhow!("--steps needs a value"))?
-                    .parse()?;
-            }
-            "--off" => learning = false,
-            other => anyhow::bail!("unknown argument {other:?} (use --steps N, --off)"),
-        }
-        i += 1;
-    }
+    let args = Args::parse();
     let start = Instant::now();
-    let run = bench::run_floor(learning, steps, 1e-3)?;
+    let run = bench::run_floor(!args.off, args.steps, 1e-3)?;
     let wall = start.elapsed().as_secs_f64();
     println!(
         "{}",

@@ -5,37 +5,27 @@
 
 use std::path::PathBuf;
 
+use clap::Parser;
 use orchestrator::algorithm::Algorithm;
 use orchestrator::results::TimeSeries;
 use orchestrator::system::{ExperimentSettings, Scenario};
 
+/// Run a system through the orchestrator keeping every row in memory; print the loop's time.
+#[derive(Parser)]
+struct Args {
+    /// The system (.ssd, .ssp or .fmu).
+    system: PathBuf,
+    /// Stop time [s].
+    #[arg(long, default_value_t = 25.0)]
+    stop_time: f64,
+}
+
 fn main() -> anyhow::Result<()> {
-    let args: Vec<String> = std::env::args().collect();
-    let mut system = None;
-    let mut stop = 25.0;
-    let mut i = 1;
-    while i < args.len() {
-        match args[i].as_str() {
-            "--stop-time" => {
-                i += 1;
-                stop = args
-                    .get(i)
-                    .ok_or_else(|| anyhow::anyhow!("--stop-time needs a value"))?
-                    .parse()?;
-            }
-            other if system.is_none() && !other.starts_with('-') => {
-                system = Some(PathBuf::from(other));
-            }
-            other => anyhow::bail!("unknown argument {other:?} (use SYSTEM [--stop-time S])"),
-        }
-        i += 1;
-    }
-    let system =
-        system.ok_or_else(|| anyhow::anyhow!("usage: in_memory SYSTEM [--stop-time S]"))?;
-    let scenario = Scenario::load(&system)?;
+    let args = Args::parse();
+    let scenario = Scenario::load(&args.system)?;
     let exp = scenario.experiment(&ExperimentSettings {
         start: None,
-        stop: Some(stop),
+        stop: Some(args.stop_time),
         step: Some(1e-3),
     })?;
     let mut master = scenario.build(Algorithm::GaussSeidel, &[], false)?;
