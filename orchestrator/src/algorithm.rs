@@ -660,8 +660,9 @@ impl Batch {
 }
 
 /// A get batch's value references followed by recorded-only outputs, read into their own
-/// region of the exchange buffers; the first `vrs.len()` of the batch are then copied to the
-/// batch's usual region.
+/// region of the exchange buffers. The batch's own values are normally moved to the start of
+/// that region ([`Stage::relocate`]); where they could not be, the first `vrs.len()` values
+/// are copied to the batch's usual region after the get.
 struct WideGet {
     vrs: Vec<u32>,
     offset: usize,
@@ -748,6 +749,36 @@ impl Stage {
             sources,
             targets,
         }
+    }
+
+    /// Move the values of get batch `b` to offset `to` (the start of its wide get, see
+    /// [`WideGet`]): the extended get then fills them itself, and no copy of them is needed
+    /// when a row is recorded. Every index of the stage into the old region follows: the
+    /// batch's offset, the copies' sources, the sources read by the record plan, and a set
+    /// batch that reads its values where the get leaves them. Returns the old offset, or `None`
+    /// (nothing moved) when a set batch reads a run only partly in the region.
+    fn relocate(&mut self, b: usize, to: usize) -> Option<usize> {
+        let (ty, from, n) = (self.gets[b].ty, self.gets[b].offset, self.gets[b].vrs.len());
+        let inside = |i: usize| (from..from + n).contains(&i);
+        let straddles = self.sets.iter().any(|s| {
+            let (lo, hi) = (s.offset, s.offset + s.vrs.len());
+            s.ty == ty && lo < from + n && from < hi && !(from <= lo && hi <= from + n)
+        });
+        if straddles {
+            return None;
+        }
+        let moved = |i: usize| if inside(i) { i - from + to } else { i };
+        self.gets[b].offset = to;
+        for s in self.sets.iter_mut().filter(|s| s.ty == ty) {
+            s.offset = moved(s.offset);
+        }
+        for c in self.copies.iter_mut().filter(|c| c.0 == ty) {
+            c.1 = moved(c.1);
+        }
+        for src in self.sources.iter_mut().filter(|src| src.1 == ty) {
+            src.2 = moved(src.2);
+        }
+        Some(from)
     }
 }
 
@@ -870,18 +901,35 @@ impl RecordPlan {
                 at.push(Slot::Own(b, i));
             }
         }
-        // Lay out the extended gets: (type, offset of the first extra value) per extension.
+        // Lay out the extended gets, moving each batch's own values to the start of its wide
+        // region: (type, offset of the first extra value) per extension, and the moves made
+        // (type, old offset, length, new offset), which the columns read from the exchange
+        // follow too.
+        let mut moves = Vec::new();
         let extra_at: Vec<(BaseType, usize)> = extensions
             .into_iter()
             .map(|(st, b, extra)| {
-                let batch = &mut stages[st].gets[b];
-                let n = batch.vrs.len();
-                let vrs: Vec<u32> = batch.vrs.iter().chain(&extra).copied().collect();
-                let offset = buffers.alloc(batch.ty, vrs.len());
-                batch.wide = Some(WideGet { vrs, offset });
-                (batch.ty, offset + n)
+                let stage = &mut *stages[st];
+                let (ty, n) = (stage.gets[b].ty, stage.gets[b].vrs.len());
+                let vrs: Vec<u32> = stage.gets[b].vrs.iter().chain(&extra).copied().collect();
+                let offset = buffers.alloc(ty, vrs.len());
+                stage.gets[b].wide = Some(WideGet { vrs, offset });
+                if let Some(old) = stage.relocate(b, offset) {
+                    moves.push((ty, old, n, offset));
+                }
+                (ty, offset + n)
             })
             .collect();
+        for a in &mut at {
+            if let Slot::Exchanged(Source::Exchanged(ty, i)) = a {
+                if let Some(&(_, old, _, new)) = moves
+                    .iter()
+                    .find(|&&(t, old, n, _)| t == *ty && (old..old + n).contains(i))
+                {
+                    *i = *i - old + new;
+                }
+            }
+        }
         let mut own = Buffers::default();
         for b in &mut batches {
             b.offset = own.alloc(b.ty, b.vrs.len());
@@ -1086,12 +1134,15 @@ impl Program {
                         vrs: w.vrs.clone().into(),
                         offset: w.offset,
                     });
-                    self.ops.push(Op::CopyRun {
-                        ty: b.ty,
-                        from: w.offset,
-                        n: b.vrs.len(),
-                        to: b.offset,
-                    });
+                    if w.offset != b.offset {
+                        // Not relocated (see `Stage::relocate`).
+                        self.ops.push(Op::CopyRun {
+                            ty: b.ty,
+                            from: w.offset,
+                            n: b.vrs.len(),
+                            to: b.offset,
+                        });
+                    }
                 }
                 _ => self.ops.push(Op::Get {
                     component: b.component,
@@ -1267,8 +1318,11 @@ impl Plan<'_> {
         } else {
             plan.assemble_row(self.buffers);
         }
+        // A row is recorded only when an observer wants it (see `communicate`): a single
+        // observer need not be asked again.
+        let only = observers.len() == 1;
         for o in observers.iter_mut() {
-            if o.wants(k) {
+            if only || o.wants(k) {
                 o.record(k, time, &plan.row)?;
             }
         }

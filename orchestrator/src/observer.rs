@@ -50,6 +50,14 @@ impl Grid {
     }
 }
 
+/// Whether row k is one of those kept every `interval` steps (k = 0, interval, …) or the final
+/// one (k = `last`, the grid's N): what an observer recording every `interval` steps wants.
+#[inline]
+pub fn wanted_every(k: u64, interval: u64, last: u64) -> bool {
+    // `interval == 1` first: the common case, and the division costs more than the rest.
+    interval == 1 || k.is_multiple_of(interval) || k == last
+}
+
 /// Something that watches a run.
 pub trait Observer {
     /// Called once before the first row, with the recorded columns and the time grid.

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::sync::mpsc::{Receiver, SyncSender, TryRecvError};
 use std::time::Duration;
 
-use crate::observer::{Column, Grid, Observer};
+use crate::observer::{Column, Grid, Observer, wanted_every};
 
 /// Writes results as CSV, every `interval` communication steps and always at t_end.
 ///
@@ -70,7 +70,7 @@ impl<W: Write> Observer for CsvWriter<W> {
     }
 
     fn wants(&self, k: u64) -> bool {
-        k.is_multiple_of(self.interval) || k == self.steps
+        wanted_every(k, self.interval, self.steps)
     }
 
     fn record(&mut self, _k: u64, time: f64, values: &[f64]) -> io::Result<()> {
@@ -290,7 +290,7 @@ impl Observer for BackgroundCsvWriter {
     }
 
     fn wants(&self, k: u64) -> bool {
-        k.is_multiple_of(self.interval) || k == self.steps
+        wanted_every(k, self.interval, self.steps)
     }
 
     fn record(&mut self, _k: u64, time: f64, values: &[f64]) -> io::Result<()> {
@@ -533,7 +533,7 @@ impl Observer for TimeSeries {
     }
 
     fn wants(&self, k: u64) -> bool {
-        k.is_multiple_of(self.interval) || self.grid.is_some_and(|g| k == g.steps)
+        wanted_every(k, self.interval, self.grid.map_or(u64::MAX, |g| g.steps))
     }
 
     fn record(&mut self, k: u64, time: f64, values: &[f64]) -> io::Result<()> {

@@ -673,3 +673,52 @@ fn crossed_and_fanned_out_connections_deliver_every_value_to_its_input() {
         }
     }
 }
+
+/// A recorded-only output riding on a get whose values a set batch of another component reads
+/// in place together with another get's (the set's run straddles the two): the get cannot move
+/// to its extended region, so its values are copied back after the extended get, and every
+/// value still arrives where it should.
+#[test]
+fn a_recorded_output_rides_on_a_get_that_a_set_reads_in_place_across_two_gets() {
+    for alg in [Algorithm::GaussSeidel, Algorithm::Jacobi] {
+        let log = new_log();
+        let mut b = SystemBuilder::new();
+        // a = 1 + t. Real vrs: 0 = a.
+        let a = MockSlave::builder("a")
+            .typed_output("a", Value::Real(1.0))
+            .build(&log, |_| {}, |r, _t, h| r[0] += h);
+        // b = 2·t, y = 5·b (recorded, connected nowhere). Real vrs: 0 = b, 1 = y.
+        let src = MockSlave::builder("b")
+            .typed_output("b", Value::Real(0.0))
+            .output("y", Some(&[]))
+            .build(&log, |r| r[1] = 5.0 * r[0], |r, _t, h| r[0] += 2.0 * h);
+        // z = p + 10·q. Real vrs: 0 = p, 1 = q, 2 = z.
+        let sink = MockSlave::builder("c")
+            .input("p", 0.0)
+            .input("q", 0.0)
+            .output("z", Some(&["p", "q"]))
+            .build(&log, |r| r[2] = r[0] + 10.0 * r[1], |_, _, _| {});
+        b.add_component("a", Box::new(a)).unwrap();
+        b.add_component("b", Box::new(src)).unwrap();
+        b.add_component("c", Box::new(sink)).unwrap();
+        b.connect("a", "a", "c", "p").unwrap();
+        b.connect("b", "b", "c", "q").unwrap();
+        let (h, n) = (0.125, 8u64);
+        let ts = run_series(b, alg, &experiment(h * n as f64, h));
+        assert_eq!(ts.labels, ["a.a", "b.b", "b.y", "c.z"], "{alg:?}");
+        assert_eq!(ts.len() as u64, n + 1);
+        for r in 0..ts.len() {
+            let t = r as f64 * h;
+            let row = ts.row(r);
+            assert_eq!(&row[..3], &[1.0 + t, 2.0 * t, 10.0 * t], "{alg:?}, row {r}");
+            // Gauss–Seidel records after the sets; Jacobi between the gets and the sets, so
+            // c still holds the inputs of the point before (at t = 0 those initialization set).
+            let set_at = match alg {
+                Algorithm::GaussSeidel => t,
+                Algorithm::Jacobi => (t - h).max(0.0),
+            };
+            let (p, q) = (1.0 + set_at, 2.0 * set_at);
+            assert_eq!(row[3], p + 10.0 * q, "{alg:?}, row {r}: {row:?}");
+        }
+    }
+}
