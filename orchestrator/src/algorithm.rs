@@ -921,13 +921,12 @@ impl RecordPlan {
             })
             .collect();
         for a in &mut at {
-            if let Slot::Exchanged(Source::Exchanged(ty, i)) = a {
-                if let Some(&(_, old, _, new)) = moves
+            if let Slot::Exchanged(Source::Exchanged(ty, i)) = a
+                && let Some(&(_, old, _, new)) = moves
                     .iter()
                     .find(|&&(t, old, n, _)| t == *ty && (old..old + n).contains(i))
-                {
-                    *i = *i - old + new;
-                }
+            {
+                *i = *i - old + new;
             }
         }
         let mut own = Buffers::default();
