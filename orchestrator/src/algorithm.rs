@@ -798,9 +798,22 @@ struct RecordPlan {
     buffers: Buffers,
     /// Per column: where its value is.
     columns: Vec<Source>,
-    /// When every column is a Real the exchange read: its index in the exchange buffers.
-    all_exchanged_reals: Option<Vec<usize>>,
+    /// When every column is a Real the exchange read: the columns as runs of consecutive
+    /// indices into the exchange buffers' Reals, `(first, length)`, in row order.
+    exchanged_real_runs: Option<Vec<(usize, usize)>>,
     row: Vec<f64>,
+}
+
+/// `indices` as runs of consecutive values, `(first, length)`, in order.
+fn runs(indices: &[usize]) -> Vec<(usize, usize)> {
+    let mut runs: Vec<(usize, usize)> = Vec::new();
+    for &i in indices {
+        match runs.last_mut() {
+            Some((first, n)) if *first + *n == i => *n += 1,
+            _ => runs.push((i, 1)),
+        }
+    }
+    runs
 }
 
 /// Where the exchange of `stages` (in order; all gets of a stage before its sets) leaves the
@@ -941,18 +954,19 @@ impl RecordPlan {
                 Slot::Exchanged(src) => src,
             })
             .collect();
-        let all_exchanged_reals = columns
+        let exchanged_real_runs = columns
             .iter()
             .map(|c| match *c {
                 Source::Exchanged(BaseType::Real, i) => Some(i),
                 _ => None,
             })
-            .collect();
+            .collect::<Option<Vec<usize>>>()
+            .map(|at| runs(&at));
         RecordPlan {
             batches,
             buffers: own,
             columns,
-            all_exchanged_reals,
+            exchanged_real_runs,
             row: vec![0.0; recorded.len()],
         }
     }
@@ -1308,21 +1322,30 @@ impl Plan<'_> {
                 .get(b.component, b.ty, &b.vrs, &mut plan.buffers, b.offset)
                 .map_err(stop(b.component, time))?;
         }
-        if let Some(at) = &plan.all_exchanged_reals {
-            // The common case: every column a Real the exchange read. One load per column.
-            let real = &self.buffers.real;
-            for (slot, &i) in plan.row.iter_mut().zip(at) {
-                *slot = real[i];
+        let row: &[f64] = match plan.exchanged_real_runs.as_deref() {
+            // The common case: every column a Real the exchange read, in one run (the row is
+            // a slice of the exchange buffers) or a few (copied run by run).
+            Some(&[(first, n)]) => &self.buffers.real[first..first + n],
+            Some(runs) => {
+                let real = &self.buffers.real;
+                let mut at = 0;
+                for &(first, n) in runs {
+                    plan.row[at..at + n].copy_from_slice(&real[first..first + n]);
+                    at += n;
+                }
+                &plan.row
             }
-        } else {
-            plan.assemble_row(self.buffers);
-        }
+            None => {
+                plan.assemble_row(self.buffers);
+                &plan.row
+            }
+        };
         // A row is recorded only when an observer wants it (see `communicate`): a single
         // observer need not be asked again.
         let only = observers.len() == 1;
         for o in observers.iter_mut() {
             if only || o.wants(k) {
-                o.record(k, time, &plan.row)?;
+                o.record(k, time, row)?;
             }
         }
         Ok(())
@@ -1610,5 +1633,19 @@ impl Master {
             },
             Stop::Master(e) => e,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::runs;
+
+    #[test]
+    fn runs_merge_consecutive_indices_in_order() {
+        assert_eq!(runs(&[]), []);
+        assert_eq!(runs(&[7]), [(7, 1)]);
+        assert_eq!(runs(&[0, 1, 2, 3, 9, 10, 4]), [(0, 4), (9, 2), (4, 1)]);
+        // Repeated or descending indices start new runs.
+        assert_eq!(runs(&[5, 5, 4]), [(5, 1), (5, 1), (4, 1)]);
     }
 }
