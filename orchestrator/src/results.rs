@@ -27,10 +27,20 @@ pub struct CsvWriter<W: Write> {
 }
 
 impl CsvWriter<BufWriter<File>> {
-    /// Create (truncate) `path`, creating its parent directories.
+    /// Create `path` (replacing a regular file there, truncating anything else), creating its
+    /// parent directories.
     pub fn create(path: &Path, interval: u64) -> io::Result<Self> {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir)?;
+        }
+        // A regular file is replaced by a new one rather than truncated. Truncating waits for
+        // the writeback the last run's close started, and ext4 flushes a truncated and
+        // rewritten file when it is closed (auto_da_alloc): overwriting the 25 s CSV took
+        // 12 ms of a 43 ms `run` on the 2-vCPU VM (1 ms of it after the loop, 2 ms in it).
+        // A symlink is written through and a device or FIFO opened as it is; if the removal
+        // fails, `File::create` truncates as before.
+        if std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_file()) {
+            let _ = std::fs::remove_file(path);
         }
         let file = File::create(path).map_err(|e| {
             io::Error::new(e.kind(), format!("cannot create {}: {e}", path.display()))
@@ -550,6 +560,55 @@ impl Observer for TimeSeries {
 mod tests {
     use super::*;
     use fmi2::model_description::BaseType;
+
+    fn write_one_row(path: &Path) {
+        let mut w = CsvWriter::create(path, 1).unwrap();
+        let grid = Grid {
+            start: 0.0,
+            step: 1.0,
+            steps: 0,
+        };
+        w.start(&[], &grid).unwrap();
+        w.record(0, 0.5, &[]).unwrap();
+        w.finish().unwrap();
+    }
+
+    /// An existing results file is replaced (a new file, nothing of the old one left); a
+    /// symlink is written through and stays a link; a device is written, not removed.
+    #[test]
+    fn create_replaces_a_file_writes_through_a_link_and_keeps_a_device() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("r.csv");
+        std::fs::write(&file, "old results, longer than the new ones\n".repeat(100)).unwrap();
+        write_one_row(&file);
+        assert_eq!(std::fs::read_to_string(&file).unwrap(), "time\n0.5\n");
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::FileTypeExt;
+            let target = dir.path().join("target.csv");
+            std::fs::write(&target, "old\n").unwrap();
+            let link = dir.path().join("link.csv");
+            std::os::unix::fs::symlink(&target, &link).unwrap();
+            write_one_row(&link);
+            assert!(
+                std::fs::symlink_metadata(&link)
+                    .unwrap()
+                    .file_type()
+                    .is_symlink()
+            );
+            assert_eq!(std::fs::read_to_string(&target).unwrap(), "time\n0.5\n");
+            let null = Path::new("/dev/null");
+            if null.exists() {
+                write_one_row(null);
+                assert!(
+                    std::fs::metadata(null)
+                        .unwrap()
+                        .file_type()
+                        .is_char_device()
+                );
+            }
+        }
+    }
 
     /// Rows handed over as fast as the loop can (far faster than they are formatted): the pool
     /// runs empty, so the loop wakes the writer and waits for chunks to come back, and the file
