@@ -3,13 +3,11 @@
 //!
 //! Nothing here knows about FMI: the FMU crates bind these types to the FMI runtime.
 //!
-//! Parity with the original Python (c4dynamics helicopter + scipy `solve_ivp(RK45)` per
-//! 1 ms step) is bit-for-bit on the reference stack; see the module docs of [`helicopter`],
-//! [`reference`](mod@reference) and [`integrator`] for the operation orders this relies on.
+//! Everything is plain `f64` arithmetic with the platform's libm: the original notebook's runs
+//! are reproduced to a tolerance (far below 1e-9 rad over 25 s), not bit for bit.
 
 #![warn(missing_docs)]
 
-pub mod glibc;
 pub mod helicopter;
 pub mod integrator;
 pub mod model;

@@ -3,20 +3,9 @@
 //! The default (DESIGN §3) is θd = Aθ·sin(Ωt), ψd = Aψ·cos(Ωt) with Aθ = 10°, Aψ = 15°,
 //! Ω = 1 rad/s.
 //!
-//! # Bit-level parity with the original
-//!
-//! c4dynamics' `helicopter.reference(t)` computes
-//! `np.array([10 * np.sin(t), 15 * np.cos(t)]) * d2r` with `d2r = np.pi / 180`, i.e. the sine is
-//! scaled by the amplitude *in degrees* and only then converted to radians. `(10·sin t)·d2r`
-//! and `(10·d2r)·sin t` differ by an ulp at about a third of the reference rows, so
-//! [`SinusoidalReference`] keeps each amplitude as `value × scale`: an amplitude that is a
-//! whole number of degrees (exactly `D · (π/180)` after rounding, as
-//! [`DEFAULT_THETA_AMP`] is) is evaluated as `(D·wave)·(π/180)`, any other as `(A·wave)·1`.
-//! The derivatives use `((D·Ω)·cos(Ωt))·(π/180)` and so on, which for Ω = 1 is exactly
-//! c4dynamics' `10 * np.cos(t) * d2r`.
-//!
-//! `sin(Ωt)` and `cos(Ωt)` are glibc's bits (what numpy's are), through the port
-//! [`crate::glibc::sin_cos_wide`] instead of a libm call.
+//! An amplitude given as a whole number of degrees is kept as `D × (π/180)` and applied as
+//! `(D·wave)·(π/180)`, the way the original notebook writes its reference, so the two agree to
+//! the last bit or two; any other amplitude is applied as `(A·wave)·1`.
 
 /// Degrees to radians, `π / 180`, as c4dynamics' `d2r = np.pi / 180`.
 pub const DEG_TO_RAD: f64 = std::f64::consts::PI / 180.0;
@@ -141,42 +130,15 @@ impl Reference for SinusoidalReference {
     /// If a slice is shorter than [`positions`](Reference::positions).
     #[inline]
     fn sample(&self, t: f64, xd: &mut [f64], dxd: &mut [f64], ddxd: &mut [f64]) {
-        // Both bodies out of line, so this is a check and a tail call.
-        #[cfg(target_arch = "x86_64")]
-        if crate::integrator::has_fma() {
-            // SAFETY: the CPU has FMA.
-            return unsafe { self.sample_fma(t, xd, dxd, ddxd) };
-        }
-        self.sample_plain(t, xd, dxd, ddxd);
+        self.sample_body(t, xd, dxd, ddxd);
     }
 }
 
 impl SinusoidalReference {
-    /// [`Reference::sample`] compiled for FMA, for the inlined [`sin_cos_wide`] (no other
-    /// operation changes: Rust never fuses `a·b + c` by itself).
-    ///
-    /// [`sin_cos_wide`]: crate::glibc::sin_cos_wide
-    ///
-    /// # Safety
-    /// The CPU must support FMA.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "fma")]
-    unsafe fn sample_fma(&self, t: f64, xd: &mut [f64], dxd: &mut [f64], ddxd: &mut [f64]) {
-        self.sample_body(t, xd, dxd, ddxd);
-    }
-
-    /// [`Reference::sample`] without FMA (the kernels then use a software FMA).
-    #[inline(never)]
-    fn sample_plain(&self, t: f64, xd: &mut [f64], dxd: &mut [f64], ddxd: &mut [f64]) {
-        self.sample_body(t, xd, dxd, ddxd);
-    }
-
-    #[inline(always)]
     fn sample_body(&self, t: f64, xd: &mut [f64], dxd: &mut [f64], ddxd: &mut [f64]) {
         let w = self.omega;
         let phase = w * t;
-        // glibc's sin and cos, bit for bit, without the libm call.
-        let (s, c) = crate::glibc::sin_cos_wide(phase);
+        let (s, c) = phase.sin_cos();
         let n = self.channels.len();
         // Sliced once, so the loop has no bounds checks.
         let outputs = xd[..n].iter_mut().zip(&mut dxd[..n]).zip(&mut ddxd[..n]);

@@ -64,8 +64,8 @@ fn config_env_params_are_the_nominal_parameters() {
 }
 
 /// From rest with row 0's voltages over the first 1 ms: the same 2 internal steps (14
-/// evaluations) as the reference's first call, and scipy's result bit for bit (value from
-/// `dynamics/tests/data/rk45_vectors.csv`, first row).
+/// evaluations) as the reference's first call, and the reference solver's result to 1e-15
+/// relative (value from `dynamics/tests/data/rk45_vectors.csv`, first row).
 #[test]
 fn first_call_from_rest_takes_two_internal_steps() {
     let heli = Helicopter::default();
@@ -83,15 +83,18 @@ fn first_call_from_rest_takes_two_internal_steps() {
         Some(stats.internal_steps)
     );
     assert!(x.iter().all(|v| v.is_finite()));
-    assert_eq!(
-        x,
-        [
-            -5.484649508982046e-08,
-            7.22150296054698e-07,
-            -0.00010967848795633598,
-            0.0014419534086653628
-        ]
-    );
+    let want = [
+        -5.484649508982046e-08,
+        7.22150296054698e-07,
+        -0.00010967848795633598,
+        0.0014419534086653628,
+    ];
+    for (got, want) in x.iter().zip(want) {
+        assert!(
+            (got - want).abs() <= 1e-15 * want.abs(),
+            "{x:?} vs {want:?}"
+        );
+    }
 }
 
 /// Self-consistency at t = 0: the integrated trajectory's slope equals F + G·u (and the

@@ -12,8 +12,6 @@ use nalgebra::DVector;
 /// α̇  = −K1·(x2 − ẋd) + ẍd
 /// ```
 ///
-/// Evaluated as numpy evaluates `-K1 @ z1 + xd_d` with a diagonal `K1`: `(−k1_i)·z1_i + ẋd_i`.
-#[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn backstepping(
     x1: &[f64],
@@ -25,57 +23,6 @@ pub fn backstepping(
     z1: &mut DVector<f64>,
     z2: &mut DVector<f64>,
     alpha_dot: &mut DVector<f64>,
-) {
-    let (z1, z2, alpha_dot) = (
-        z1.as_mut_slice(),
-        z2.as_mut_slice(),
-        alpha_dot.as_mut_slice(),
-    );
-    let k1 = k1.as_slice();
-    if let (Ok(x1), Ok(x2), Ok(xd), Ok(dxd), Ok(ddxd), Ok(k1)) = (
-        <&[f64; 2]>::try_from(x1),
-        <&[f64; 2]>::try_from(x2),
-        <&[f64; 2]>::try_from(xd),
-        <&[f64; 2]>::try_from(dxd),
-        <&[f64; 2]>::try_from(ddxd),
-        <&[f64; 2]>::try_from(k1),
-    ) && let (Ok(z1), Ok(z2), Ok(alpha_dot)) = (
-        <&mut [f64; 2]>::try_from(&mut *z1),
-        <&mut [f64; 2]>::try_from(&mut *z2),
-        <&mut [f64; 2]>::try_from(&mut *alpha_dot),
-    ) {
-        // n = 2 (the helicopter) on fixed-size arrays: the same loop, unrolled.
-        lanes(x1, x2, xd, dxd, ddxd, k1, z1, z2, alpha_dot);
-        return;
-    }
-    // On slices cut to one length: bounds checked once, not per nalgebra index.
-    let n = z1.len();
-    lanes(
-        &x1[..n],
-        &x2[..n],
-        &xd[..n],
-        &dxd[..n],
-        &ddxd[..n],
-        &k1[..n],
-        z1,
-        &mut z2[..n],
-        &mut alpha_dot[..n],
-    );
-}
-
-/// The loop of [`backstepping`] over slices of one length `z1.len()`.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn lanes(
-    x1: &[f64],
-    x2: &[f64],
-    xd: &[f64],
-    dxd: &[f64],
-    ddxd: &[f64],
-    k1: &[f64],
-    z1: &mut [f64],
-    z2: &mut [f64],
-    alpha_dot: &mut [f64],
 ) {
     for i in 0..z1.len() {
         let z1_i = x1[i] - xd[i];

@@ -11,15 +11,13 @@ use serde::de::Error as _;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use thiserror::Error;
 
-#[cfg(target_arch = "x86_64")]
-use crate::actor::actor_update_compensation2_avx2;
-use crate::actor::{actor_gate, actor_update_gated, compensation};
+use crate::actor::{actor_update, compensation};
 use crate::backstepping::backstepping;
-use crate::blf::{BlfControl, SingularAllocation, fma_chain, fma_chain_rev};
+use crate::blf::{BlfControl, SingularAllocation};
 use crate::config::{ConfigError, ControllerConfig};
-use crate::critic::{critic_update_on, residual_cost};
+use crate::critic::{critic_update, residual_cost};
 use crate::network::Network;
-use crate::rbf::rbf_basis_scalar;
+use crate::rbf::rbf_basis;
 
 /// A sample the controller cannot process; the committed state is left untouched.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -451,73 +449,17 @@ impl<M: ControlAffine> LearningController<M> {
         dxd: &[f64],
         ddxd: &[f64],
     ) -> Result<&Outputs, ControllerError> {
-        self.compute_on(crate::exp::has_avx2_fma(), t, h, x, xd, dxd, ddxd)
-    }
-
-    /// [`compute_with_interval`](Self::compute_with_interval) on the AVX2 path if `avx2` (and
-    /// the CPU has AVX2 and FMA), else on the baseline path.
-    #[allow(clippy::too_many_arguments)]
-    fn compute_on(
-        &mut self,
-        avx2: bool,
-        t: f64,
-        h: f64,
-        x: &[f64],
-        xd: &[f64],
-        dxd: &[f64],
-        ddxd: &[f64],
-    ) -> Result<&Outputs, ControllerError> {
         self.tentative_valid = false;
         self.check_inputs(t, x, xd, dxd, ddxd)?;
-        #[cfg(target_arch = "x86_64")]
-        let done = if avx2 && crate::exp::has_avx2_fma() {
-            // SAFETY: the CPU has AVX2 and FMA.
-            unsafe { self.sample_avx2(t, h, x, xd, dxd, ddxd) }
-        } else {
-            // SAFETY: AVX2 = false uses no CPU feature beyond the baseline.
-            unsafe { self.sample::<false>(t, h, x, xd, dxd, ddxd) }
-        };
-        #[cfg(not(target_arch = "x86_64"))]
-        let done = {
-            let _ = avx2;
-            // SAFETY: AVX2 = false uses no CPU feature beyond the baseline.
-            unsafe { self.sample::<false>(t, h, x, xd, dxd, ddxd) }
-        };
-        done?;
+        self.sample(t, h, x, xd, dxd, ddxd)?;
         self.tentative_valid = true;
         Ok(&self.tentative.outputs)
     }
 
-    /// [`sample`](Self::sample) compiled for AVX2 + FMA: the RBF layers through the AVX2
-    /// kernel, every `mul_add` a hardware FMA instead of a call into the software `fma`, the
-    /// element loops vectorised. Same operations in the same order, so the same bits.
-    ///
-    /// # Safety
-    /// The CPU must support AVX2 and FMA.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn sample_avx2(
-        &mut self,
-        t: f64,
-        h: f64,
-        x: &[f64],
-        xd: &[f64],
-        dxd: &[f64],
-        ddxd: &[f64],
-    ) -> Result<(), ControllerError> {
-        // SAFETY: the caller guarantees AVX2 and FMA.
-        unsafe { self.sample::<true>(t, h, x, xd, dxd, ddxd) }
-    }
-
     /// Steps 1–3 of [`compute`](Self::compute) into the tentative state, inputs already
-    /// checked; `AVX2` selects the AVX2 RBF kernel.
-    ///
-    /// # Safety
-    /// With `AVX2 = true` the CPU must support AVX2 and FMA.
-    #[inline(always)]
+    /// checked.
     #[allow(clippy::too_many_arguments)]
-    unsafe fn sample<const AVX2: bool>(
+    fn sample(
         &mut self,
         t: f64,
         h: f64,
@@ -527,27 +469,14 @@ impl<M: ControlAffine> LearningController<M> {
         ddxd: &[f64],
     ) -> Result<(), ControllerError> {
         let n = self.n;
-        let m = self.m;
         let cfg = &self.config;
+        let net = &self.network;
         let c: &ControllerState = &self.committed;
         let s: &mut ControllerState = &mut self.tentative;
         let sc = &mut self.scratch;
-        // X_k straight into the tentative state (step 3 stores it there; on an error the
-        // tentative state is dropped), where the model reads it: no scratch copy.
-        match (
-            <&mut [f64; 4]>::try_from(s.x.as_mut_slice()),
-            <&[f64; 4]>::try_from(x),
-        ) {
-            (Ok(dst), Ok(src)) => *dst = *src, // n = 2: two moves, not a memcpy call
-            _ => copy_out_of_line(s.x.as_mut_slice(), x),
-        }
-        // Whether a new actor (critic) weight is NaN, if the update already found out (see
-        // `result_is_finite`).
-        #[cfg_attr(not(target_arch = "x86_64"), allow(unused_mut))]
-        let mut wa_nan: Option<bool> = None;
-        let mut wc_nan: Option<bool> = None;
+        s.x.copy_from_slice(x);
 
-        // 1. Learn from the last interval.
+        // 1. Learn from the last interval (not at the first point).
         if c.samples == 0 {
             s.wc.copy_from(&c.wc);
             s.wa.copy_from(&c.wa);
@@ -557,118 +486,38 @@ impl<M: ControlAffine> LearningController<M> {
             s.outputs.phi = 0.0;
             s.outputs.residual_norm = 0.0;
         } else {
-            // `0 < h < ∞` (NaN fails): two compares (`is_finite` compiled to a bit-test chain).
-            if !(h > 0.0 && h < f64::INFINITY) {
+            if !(h > 0.0 && h.is_finite()) {
                 return Err(ControllerError::NonPositiveStep { t, t_prev: c.t, h });
             }
-            let u_prev = &c.outputs.u.as_slice()[..m];
-            // Column-major Gc: G_ij at gc[j·n + i] (a slice: no nalgebra shape check per entry).
-            let (gc, fc, x_prev) = (&c.gc.as_slice()[..n * m], c.fc.as_slice(), c.x.as_slice());
-            let fhat_prev = c.outputs.fhat.as_slice();
-            let e = &mut sc.e.as_mut_slice()[..n];
-            if let (Ok(e), Ok(g), Ok(u), Ok(fc), Ok(fh), Ok(xp), Ok(xk)) = (
-                <&mut [f64; 2]>::try_from(&mut *e),
-                <&[f64; 4]>::try_from(gc),
-                <&[f64; 2]>::try_from(u_prev),
-                <&[f64; 2]>::try_from(fc),
-                <&[f64; 2]>::try_from(fhat_prev),
-                <&[f64; 4]>::try_from(x_prev),
-                <&[f64; 4]>::try_from(x),
-            ) {
-                // n = m = 2 on arrays: the loop below unrolled, the same operations
-                // (fma_chain_rev(2, ·) = fma(G_i0, u_0, G_i1·u_1)).
-                let gu = |i: usize| g[i].mul_add(u[0], g[2 + i] * u[1]);
-                let ei = |i: usize| (((xk[2 + i] - xp[2 + i]) / h - fc[i]) - gu(i)) - fh[i];
-                *e = [ei(0), ei(1)];
-                // fma_chain(2, e_i·e_i)
-                s.outputs.residual_norm = e[1].mul_add(e[1], e[0] * e[0]).sqrt();
-            } else {
-                for (i, ei) in e.iter_mut().enumerate() {
-                    let gu = fma_chain_rev(m, |j| (gc[j * n + i], u_prev[j]));
-                    let x2_dot_meas = (x[n + i] - x_prev[n + i]) / h;
-                    *ei = ((x2_dot_meas - fc[i]) - gu) - fhat_prev[i];
-                }
-                s.outputs.residual_norm = fma_chain(n, |i| (e[i], e[i])).sqrt();
+            // e = (x2_k − x2_{k−1})/h − Fc(X_{k−1}) − Gc(X_{k−1})·u_{k−1} − f̂_{k−1}
+            for i in 0..n {
+                let gu: f64 = (0..self.m).map(|j| c.gc[(i, j)] * c.outputs.u[j]).sum();
+                let x2_dot_measured = (x[n + i] - c.x[n + i]) / h;
+                sc.e[i] = x2_dot_measured - c.fc[i] - gu - c.outputs.fhat[i];
             }
-            // Both layers at X_k (critic: Hn = Hc(X_k) straight into the new state's Hp; actor:
-            // Ha(X_k)); on the AVX2 path in one kernel call.
-            let net = &self.network;
-            #[cfg(target_arch = "x86_64")]
-            if AVX2 {
-                // SAFETY: AVX2 = true only if the CPU has AVX2 and FMA (the caller's contract).
-                unsafe {
-                    crate::rbf::rbf_basis2_avx2(
-                        x,
-                        &net.critic_centers,
-                        cfg.bc,
-                        &mut s.hp,
-                        &net.actor_centers,
-                        cfg.ba,
-                        &mut sc.ha,
-                    )
-                };
-            }
-            if !AVX2 || cfg!(not(target_arch = "x86_64")) {
-                rbf_basis_scalar(x, &net.critic_centers, cfg.bc, &mut s.hp);
-                rbf_basis_scalar(x, &net.actor_centers, cfg.ba, &mut sc.ha);
-            }
+            s.outputs.residual_norm = sc.e.norm();
+            // Critic: Hn = Hc(X_k) goes straight into the new state's Hp.
+            rbf_basis(x, &net.critic_centers, cfg.bc, &mut s.hp);
             let cost = residual_cost(&sc.e, &cfg.qe);
-            // SAFETY: with AVX2 = true the CPU has AVX2 and FMA (the caller's contract) and this
-            // is inlined into `sample_avx2`, compiled for them.
-            let (step, nan) = unsafe {
-                critic_update_on::<AVX2>(
-                    &c.wc, &c.hp, &s.hp, cost, h, cfg.gamma, cfg.lc, cfg.wc_max, &mut s.wc,
-                )
-            };
-            wc_nan = Some(nan);
+            let step = critic_update(
+                &c.wc, &c.hp, &s.hp, cost, h, cfg.gamma, cfg.lc, cfg.wc_max, &mut s.wc,
+            );
             s.outputs.j_hat = step.j_hat;
             s.outputs.phi = step.phi;
-            // Actor (actor_update).
-            let la_gate = cfg.la * actor_gate(step.phi, cfg.kappa);
-            #[cfg(target_arch = "x86_64")]
-            if AVX2 && n == 2 {
-                // The update and the compensation sums in one pass (the same operations).
-                let (e, qe) = (sc.e.as_slice(), cfg.qe.as_slice());
-                let grad = [2.0 * (qe[0] * e[0]), 2.0 * (qe[1] * e[1])];
-                // SAFETY: AVX2 = true only if the CPU has AVX2 and FMA (the caller's contract),
-                // and this is inlined into `sample_avx2`, compiled for them.
-                let (sums, nan) = unsafe {
-                    actor_update_compensation2_avx2(
-                        c.wa.as_slice(),
-                        sc.ha.as_slice(),
-                        grad,
-                        la_gate,
-                        cfg.sigma,
-                        h,
-                        cfg.wa_max,
-                        s.wa.as_mut_slice(),
-                    )
-                };
-                wa_nan = Some(nan);
-                let fhat = s.outputs.fhat.as_mut_slice();
-                for (f, &sum) in fhat.iter_mut().zip(&sums) {
-                    *f = if cfg.learning {
-                        sum.clamp(-cfg.fhat_max, cfg.fhat_max)
-                    } else {
-                        0.0
-                    };
-                }
-            }
-            if wa_nan.is_none() {
-                actor_update_gated(
-                    &c.wa, &sc.ha, &sc.e, &cfg.qe, la_gate, cfg.sigma, h, cfg.wa_max, &mut s.wa,
-                );
-                if cfg.learning {
-                    compensation(&s.wa, &sc.ha, cfg.fhat_max, &mut s.outputs.fhat);
-                } else {
-                    s.outputs.fhat.fill(0.0);
-                }
+            // Actor at Ha(X_k), then the compensation.
+            rbf_basis(x, &net.actor_centers, cfg.ba, &mut sc.ha);
+            actor_update(
+                &c.wa, &sc.ha, &sc.e, &cfg.qe, step.phi, cfg.la, cfg.kappa, cfg.sigma, h,
+                cfg.wa_max, &mut s.wa,
+            );
+            if cfg.learning {
+                compensation(&s.wa, &sc.ha, cfg.fhat_max, &mut s.outputs.fhat);
+            } else {
+                s.outputs.fhat.fill(0.0);
             }
         }
 
         // 2. Control law at X_k.
-        // One evaluation of the shared model terms (same expressions, so the same bits as
-        // `drift` then `input_matrix`).
         self.model
             .drift_and_input_matrix(&s.x, &mut s.fc, &mut s.gc);
         backstepping(
@@ -697,18 +546,17 @@ impl<M: ControlAffine> LearningController<M> {
                 &mut s.outputs.u,
             )
             .map_err(|source| ControllerError::Allocation { t, source })?;
-        let (z1, kb) = (s.outputs.z1.as_slice(), cfg.kb.as_slice());
-        let reached = |i: usize| z1[i].abs() >= kb[i];
-        s.outputs.barrier_reached = if let ([_, _], [_, _]) = (z1, kb) {
-            reached(0) | reached(1)
-        } else {
-            z1.iter().zip(kb).any(|(z, kb)| z.abs() >= *kb)
-        };
+        s.outputs.barrier_reached = s
+            .outputs
+            .z1
+            .iter()
+            .zip(cfg.kb.iter())
+            .any(|(z, kb)| z.abs() >= *kb);
 
         // 3. Store.
         s.t = t;
         s.samples = c.samples + 1;
-        if !result_is_finite(s, wa_nan, wc_nan) {
+        if !result_is_finite(s) {
             return Err(self.non_finite_result(t));
         }
         Ok(())
@@ -723,24 +571,6 @@ impl<M: ControlAffine> LearningController<M> {
         ddxd: &[f64],
     ) -> Result<(), ControllerError> {
         let n = self.n;
-        // n = 2 (the helicopter): lengths and finiteness of the 11 inputs in one branch-free
-        // pass over fixed-size arrays; anything else (or a bad input) takes the general checks,
-        // which name the culprit.
-        if n == 2
-            && let (Ok(x), Ok(a), Ok(b), Ok(c)) = (
-                <&[f64; 4]>::try_from(x),
-                <&[f64; 2]>::try_from(xd),
-                <&[f64; 2]>::try_from(dxd),
-                <&[f64; 2]>::try_from(ddxd),
-            )
-        {
-            let v = [
-                t, x[0], x[1], x[2], x[3], a[0], a[1], b[0], b[1], c[0], c[1],
-            ];
-            if all_finite(&v) {
-                return Ok(());
-            }
-        }
         for (input, v, len) in [
             ("x", x, 2 * n),
             ("xd", xd, n),
@@ -823,43 +653,17 @@ impl<M: ControlAffine> LearningController<M> {
     }
 }
 
-/// `dst.copy_from_slice(src)` out of line: inlined, LLVM merges the fixed-size copy beside it
-/// into the same `memcpy` call.
-#[inline(never)]
-fn copy_out_of_line(dst: &mut [f64], src: &[f64]) {
-    dst.copy_from_slice(src);
-}
-
-/// Whether every entry of `v` is finite. Branch-free integer form, so it vectorises: with the
-/// sign cleared, adding one to the exponent field carries into bit 63 exactly when the exponent
-/// is all ones (±∞, NaN).
-#[inline(always)]
-fn all_finite(v: &[f64]) -> bool {
-    const ABS: u64 = !(1 << 63);
-    let carry = v
-        .iter()
-        .fold(0u64, |acc, x| acc | ((x.to_bits() & ABS) + (1 << 52)));
-    carry >> 63 == 0
-}
-
 /// Whether a tentative result is usable: outputs, `Ĵ`, `φ`, `‖e‖` and the weights finite.
-/// `wa_nan` (`wc_nan`): whether a new actor (critic) weight is NaN, if the update found out; the
-/// weights are clipped to the finite `±Wa_max` (`±Wc_max`), so then they are finite exactly
-/// when none is NaN.
-#[inline(always)]
-fn result_is_finite(s: &ControllerState, wa_nan: Option<bool>, wc_nan: Option<bool>) -> bool {
+fn result_is_finite(s: &ControllerState) -> bool {
+    let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
     let o = &s.outputs;
-    let checked = |nan: Option<bool>, w: &[f64]| match nan {
-        Some(nan) => !nan,
-        None => all_finite(w),
-    };
-    let wa_finite = checked(wa_nan, s.wa.as_slice());
-    let wc_finite = checked(wc_nan, s.wc.as_slice());
-    all_finite(o.u.as_slice())
-        & all_finite(o.fhat.as_slice())
-        & (o.j_hat.is_finite() & o.phi.is_finite() & o.residual_norm.is_finite())
-        & wc_finite
-        & wa_finite
+    finite(o.u.as_slice())
+        && finite(o.fhat.as_slice())
+        && o.j_hat.is_finite()
+        && o.phi.is_finite()
+        && o.residual_norm.is_finite()
+        && finite(s.wc.as_slice())
+        && finite(s.wa.as_slice())
 }
 
 #[derive(Serialize)]
@@ -1215,72 +1019,6 @@ mod tests {
 
     /// The AVX2 + FMA path and the baseline path give the same bits (outputs and state), for
     /// the helicopter's sizes (Nc = 32, Na = 64, n = m = 2) and odd ones.
-    #[test]
-    fn avx2_and_baseline_paths_agree() {
-        for (n, m, nc, na) in [
-            (2, 2, 32, 64),
-            (2, 2, 13, 10),
-            (2, 3, 32, 7),
-            (3, 4, 37, 13),
-            (1, 1, 16, 5),
-        ] {
-            let mut cfg = config(n, nc, na);
-            cfg.kb = DVector::from_element(n, 5.0);
-            let net =
-                Network::random(11, nc, na, &cfg.critic_bounds, &cfg.actor_bounds, n).unwrap();
-            let model = Masses { n, m, c: 0.3 };
-            let mut a = LearningController::new(model.clone(), cfg.clone(), net.clone()).unwrap();
-            let mut b = LearningController::new(model, cfg, net).unwrap();
-            for k in 0..400 {
-                let (t, x, xd) = sample(k, n);
-                let dxd: Vec<f64> = xd.iter().map(|v| 0.5 * v).collect();
-                let oa = a
-                    .compute_on(true, t, 0.01, &x, &xd, &dxd, &xd)
-                    .unwrap()
-                    .clone();
-                let ob = b
-                    .compute_on(false, t, 0.01, &x, &xd, &dxd, &xd)
-                    .unwrap()
-                    .clone();
-                let bits = |o: &Outputs| -> Vec<u64> {
-                    o.u.iter()
-                        .chain(o.fhat.iter())
-                        .chain([o.j_hat, o.phi, o.residual_norm].iter())
-                        .map(|v| v.to_bits())
-                        .collect()
-                };
-                assert_eq!(bits(&oa), bits(&ob), "n = {n}, k = {k}");
-                a.commit().unwrap();
-                b.commit().unwrap();
-                assert_eq!(a.state(), b.state(), "n = {n}, k = {k}");
-            }
-        }
-    }
-
-    #[test]
-    fn all_finite_detects_every_non_finite() {
-        let specials = [f64::INFINITY, f64::NEG_INFINITY, f64::NAN, -f64::NAN];
-        let finite = [
-            0.0,
-            -0.0,
-            1.0,
-            -f64::MAX,
-            f64::MAX,
-            5e-324,
-            f64::MIN_POSITIVE,
-        ];
-        assert!(all_finite(&finite));
-        assert!(all_finite(&[]));
-        for bad in specials {
-            for i in 0..finite.len() {
-                let mut v = finite.to_vec();
-                v[i] = bad;
-                assert!(!all_finite(&v), "{v:?}");
-            }
-        }
-        assert!(!all_finite(&[f64::from_bits(0x7ff0_0000_0000_0001)]));
-    }
-
     #[test]
     fn network_must_fit_the_configuration() {
         let cfg = config(2, 5, 7);
