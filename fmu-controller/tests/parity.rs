@@ -8,6 +8,13 @@
 //! that uses `X_{k+1}` — our controller's outputs one communication step later.
 //!
 //! Run with `--nocapture` to see the deviations achieved.
+//!
+//! Besides the reference (a tolerance of 1e-9 rad, docs/design.md §8), each run is compared with
+//! a golden run of this implementation (`tests/data/golden_<scenario>.csv`, every 100 ms) at
+//! 1e-12: a refactor that changes the numbers by more than rounding noise fails here. After an
+//! intended change of the numerics, rewrite the golden files with
+//! `GOLDEN_UPDATE=1 cargo test --release -p fmu-controller --test parity` and say why in the
+//! commit.
 
 use std::path::PathBuf;
 
@@ -266,6 +273,7 @@ fn check(which: &str, learning: bool) {
     );
     assert_eq!(run.nfev, reference["rk45_nfev_total"].as_u64().unwrap());
 
+    compare_golden(which, &run);
     assert!(
         d.state <= 1e-9,
         "{which}: states deviate by {:e} rad",
@@ -289,6 +297,62 @@ fn check(which: &str, learning: bool) {
         "{which}: residual_norm deviates by {:e}",
         d.residual_norm
     );
+}
+
+/// The golden file of a scenario.
+fn golden_path(which: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("tests/data/golden_{which}.csv"))
+}
+
+/// The quantities of a row kept in the golden file, in its column order.
+fn golden_values(r: &Row) -> [f64; 12] {
+    [
+        r.t,
+        r.x[0],
+        r.x[1],
+        r.x[2],
+        r.x[3],
+        r.u[0],
+        r.u[1],
+        r.fhat[0],
+        r.fhat[1],
+        r.j_hat,
+        r.phi,
+        r.residual_norm,
+    ]
+}
+
+/// Every 100th row against the golden run: `|ours − golden| ≤ 1e-12·max(1, |golden|)`.
+fn compare_golden(which: &str, run: &Run) {
+    const HEADER: &str = "t,theta,psi,dtheta,dpsi,Vp,Vy,fhat_theta,fhat_psi,J_hat,phi,residual_norm";
+    let rows: Vec<[f64; 12]> = run.rows.iter().step_by(100).map(golden_values).collect();
+    let path = golden_path(which);
+    if std::env::var_os("GOLDEN_UPDATE").is_some() {
+        let mut text = format!("{HEADER}\n");
+        for r in &rows {
+            let cells: Vec<String> = r.iter().map(|v| format!("{v:?}")).collect();
+            text += &(cells.join(",") + "\n");
+        }
+        std::fs::write(&path, text).unwrap();
+        return;
+    }
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path:?}: {e}"));
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some(HEADER), "{path:?}: header");
+    let golden: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(golden.len(), rows.len(), "{path:?}: row count");
+    let names: Vec<&str> = HEADER.split(',').collect();
+    for (ours, theirs) in rows.iter().zip(&golden) {
+        for ((o, g), name) in ours.iter().zip(theirs).zip(&names) {
+            assert!(
+                (o - g).abs() <= 1e-12 * g.abs().max(1.0),
+                "{which}: {name} at t = {}: {o:e} vs golden {g:e}",
+                ours[0]
+            );
+        }
+    }
 }
 
 #[test]
