@@ -1,4 +1,4 @@
-//! The 2-DOF laboratory helicopter (DESIGN §2): pitch θ, yaw ψ, two motor voltages.
+//! The 2-DOF laboratory helicopter (docs/design.md §2): pitch θ, yaw ψ, two motor voltages.
 //!
 //! ```text
 //! β1 = Jp + M·Lcm²                    γ1 = Jy + M·Lcm²·cos²θ
@@ -20,9 +20,9 @@ use serde::{Deserialize, Serialize};
 use crate::integrator::{DormandPrince, IntegratorError, StepStats};
 use crate::model::ControlAffine;
 
-/// Physical parameters of the helicopter (DESIGN §2), in SI units.
+/// Physical parameters of the helicopter (docs/design.md §2), in SI units.
 ///
-/// Serialized with the DESIGN's variable names (`Jp`, `Jy`, `Dp`, `Dy`, `Kpp`, `Kpy`, `Kyp`,
+/// Serialized with the variable names of docs/design.md §2 (`Jp`, `Jy`, `Dp`, `Dy`, `Kpp`, `Kpy`, `Kyp`,
 /// `Kyy`, `Lcm`, `M`, `g`), so the `env_params` object of the reference `config.json`
 /// deserializes directly; missing fields take their nominal value, unknown fields are an error.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -64,7 +64,7 @@ pub struct HelicopterParams {
 }
 
 impl Default for HelicopterParams {
-    /// The nominal parameters of DESIGN §2 (those of the original notebook's environment and the
+    /// The nominal parameters of docs/design.md §2 (those of the original notebook's environment and the
     /// FMU defaults).
     fn default() -> Self {
         Self {
@@ -84,12 +84,12 @@ impl Default for HelicopterParams {
 }
 
 impl HelicopterParams {
-    /// The nominal parameters of DESIGN §2; same as [`Default::default`].
+    /// The nominal parameters of docs/design.md §2; same as [`Default::default`].
     pub fn nominal() -> Self {
         Self::default()
     }
 
-    /// The values of the Quanser 2-DOF helicopter manual listed in DESIGN §2: Jp 0.0384,
+    /// The values of the Quanser 2-DOF helicopter manual listed in docs/design.md §2: Jp 0.0384,
     /// Jy 0.0432 kg·m², Dp (Bp) 0.800, Dy (By) 0.318 N·m·s/rad, Kpp 0.204, Kpy 0.0068,
     /// Kyp 0.0219, Kyy 0.072 N·m/V, M 1.3872 kg, Lcm 0.186 m, g 9.81 m/s².
     ///
@@ -114,7 +114,7 @@ impl HelicopterParams {
         }
     }
 
-    /// The parameters by name and value, in declaration order (names as in DESIGN §2).
+    /// The parameters by name and value, in declaration order (names as in docs/design.md §2).
     pub fn named(&self) -> [(&'static str, f64); 11] {
         [
             ("Jp", self.jp),
@@ -163,7 +163,7 @@ impl HelicopterParams {
     }
 }
 
-/// The intermediate terms β1, β2, γ1, γ2 of DESIGN §2 at one state.
+/// The intermediate terms β1, β2, γ1, γ2 of docs/design.md §2 at one state.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HelicopterTerms {
     /// β1 = Jp + M·Lcm² (effective pitch inertia).

@@ -1,6 +1,6 @@
 //! Reference trajectories `xd(t)` with their exact first and second derivatives.
 //!
-//! The default (DESIGN §3) is θd = Aθ·sin(Ωt), ψd = Aψ·cos(Ωt) with Aθ = 10°, Aψ = 15°,
+//! The default (docs/design.md §3) is θd = Aθ·sin(Ωt), ψd = Aψ·cos(Ωt) with Aθ = 10°, Aψ = 15°,
 //! Ω = 1 rad/s.
 //!
 //! An amplitude given as a whole number of degrees is kept as `D × (π/180)` and applied as
@@ -90,7 +90,7 @@ impl SinusoidalReference {
         Self { channels, omega }
     }
 
-    /// The helicopter reference of DESIGN §3: θd = `theta_amp`·sin(Ωt), ψd =
+    /// The helicopter reference of docs/design.md §3: θd = `theta_amp`·sin(Ωt), ψd =
     /// `psi_amp`·cos(Ωt), amplitudes in rad, Ω = `omega` in rad/s.
     pub fn helicopter(theta_amp: f64, psi_amp: f64, omega: f64) -> Self {
         Self::new(

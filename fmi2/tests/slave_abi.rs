@@ -2,7 +2,7 @@
 //! test binary, driven by calling the exported `fmi2*` functions exactly as a host would, with
 //! the importer's variadic C logger (`csrc/logger.c`) capturing the messages.
 //!
-//! Covers the robustness contract of DESIGN §4: the state table (and randomized call sequences
+//! Covers the robustness contract of docs/design.md §4: the state table (and randomized call sequences
 //! checked against a reference model of it), GUID and fmuType checks, the panic guard, FMU state
 //! save/restore and checked serialization, step-size checks, independent instances.
 

@@ -1,4 +1,4 @@
-//! Backstepping error variables of DESIGN §3.
+//! Backstepping error variables of docs/design.md §3.
 
 use nalgebra::DVector;
 

@@ -1,5 +1,5 @@
 //! Barrier Lyapunov function term, regularised control allocation and the control law of
-//! DESIGN §3.
+//! docs/design.md §3.
 
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};

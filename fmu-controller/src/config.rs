@@ -1,6 +1,6 @@
-//! Constants of the learning controller (DESIGN §3) and their validation.
+//! Constants of the learning controller (docs/design.md §3) and their validation.
 //!
-//! Every field corresponds to an FMU parameter of DESIGN §4.2; [`ControllerConfig::validate`]
+//! Every field corresponds to an FMU parameter of docs/design.md §4.2; [`ControllerConfig::validate`]
 //! reports a bad value with the parameter's FMU name (`kb[2]`, `bc`, `Nc`, ...), 1-based indices.
 
 use nalgebra::DVector;
@@ -89,7 +89,7 @@ pub enum ConfigError {
     Network(#[from] NetworkError),
 }
 
-/// Constants of the controller of DESIGN §3.
+/// Constants of the controller of docs/design.md §3.
 ///
 /// Vectors of length `n` hold the diagonals of the diagonal matrices `K1`, `K2`, `Qe` and the
 /// barrier bounds `kb`; centre bounds have one `[lo, hi]` pair per state component (`2n`).
@@ -142,7 +142,7 @@ pub struct ControllerConfig {
 }
 
 impl ControllerConfig {
-    /// The defaults of DESIGN §3 for the 2-DOF helicopter (`n = m = 2`):
+    /// The defaults of docs/design.md §3 for the 2-DOF helicopter (`n = m = 2`):
     /// `K1 = diag(15, 5)`, `K2 = diag(2, 1.5)`, `kb = [0.5, 1.6]`, `Qe = I`, `ω = 0.01`,
     /// `lc = la = 5`, `bc = 0.8`, `ba = 20`, `γ = 0.999`, `κ = 1`, `σ = 0.01`,
     /// `Wc_max = Wa_max = 100`, `u_max = 50`, `fhat_max = 20`, learning on, `Nc = 32`, `Na = 64`,

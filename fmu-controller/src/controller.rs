@@ -1,7 +1,7 @@
-//! The sampled-data learning controller of DESIGN §3: at each communication point it learns from
+//! The sampled-data learning controller of docs/design.md §3: at each communication point it learns from
 //! the last interval, then computes the control law, then stores what the next point needs.
 //!
-//! The API follows the FMI sampling rule of DESIGN §3: [`LearningController::compute`] works
+//! The API follows the FMI sampling rule of docs/design.md §3: [`LearningController::compute`] works
 //! *tentatively* from the committed state (idempotent, nothing changes), and
 //! [`LearningController::commit`] makes the last tentative result the committed state.
 
@@ -80,7 +80,7 @@ pub enum ControllerError {
     StateShape(String),
 }
 
-/// What the controller outputs at a sample (DESIGN §4.2).
+/// What the controller outputs at a sample (docs/design.md §4.2).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Outputs {
     /// Voltages `u_k = clip(Gcᵀ·P⁻¹·rhs, ±u_max)` (length `m`), held until the next sample.
@@ -136,7 +136,7 @@ pub struct BarrierViolation {
 }
 
 /// Everything the controller remembers between samples: what was stored at the last committed
-/// sample `t_{k−1}` (DESIGN §3 step 3) plus the learned weights. Saving and restoring it (with
+/// sample `t_{k−1}` (docs/design.md §3 step 3) plus the learned weights. Saving and restoring it (with
 /// the same model, configuration and network) reproduces the controller bit for bit.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ControllerState {
@@ -230,7 +230,7 @@ struct Scratch {
     law: BlfControl,
 }
 
-/// The learning controller of DESIGN §3 for a control-affine model `M` with `n` positions and
+/// The learning controller of docs/design.md §3 for a control-affine model `M` with `n` positions and
 /// `m` inputs (dimensions from the model). `M` is the controller's *belief* of the plant (e.g.
 /// [`controller_model`](crate::mismatch::controller_model)), giving `Fc`, `Gc`.
 ///
@@ -403,7 +403,7 @@ impl<M: ControlAffine> LearningController<M> {
     }
 
     /// Processes the sample `X_k = x` at time `t` with the reference `xd`, `ẋd = dxd`,
-    /// `ẍd = ddxd` (DESIGN §3), *tentatively*: the result is computed from the committed state
+    /// `ẍd = ddxd` (docs/design.md §3), *tentatively*: the result is computed from the committed state
     /// into separate buffers and nothing committed changes, so calling it again (with the same
     /// or other inputs) recomputes from the committed state. [`commit`](Self::commit) accepts it.
     ///

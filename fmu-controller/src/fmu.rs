@@ -1,5 +1,5 @@
-//! `LearningController` as an FMI 2.0 co-simulation FMU (DESIGN §4.2): the variable table and the
-//! FMI sampling rule of DESIGN §3 around [`LearningController`].
+//! `LearningController` as an FMI 2.0 co-simulation FMU (docs/design.md §4.2): the variable table and the
+//! FMI sampling rule of docs/design.md §3 around [`LearningController`].
 //!
 //! Sampling rule: a *new sample* is pending when any input was set since the last `fmi2DoStep`
 //! (or the controller has never committed). `fmi2GetReal` then returns the result computed
@@ -40,7 +40,7 @@ pub const REFERENCE_EXTERNAL: i32 = 2;
 /// The controller FMU's whole state.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ControllerFmu {
-    /// Constants of DESIGN §3 (`learning`, gains, network sizes and centre bounds among them).
+    /// Constants of docs/design.md §3 (`learning`, gains, network sizes and centre bounds among them).
     config: ControllerConfig,
     /// `Nc`, `Na` as set (validated at initialization).
     nc: i32,

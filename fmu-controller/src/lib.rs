@@ -1,5 +1,5 @@
 //! `LearningController`: a backstepping + barrier Lyapunov function (BLF) controller with an RBF
-//! actor-critic that learns the plant's unmodelled dynamics online (DESIGN §3), generic over any
+//! actor-critic that learns the plant's unmodelled dynamics online (docs/design.md §3), generic over any
 //! control-affine model ([`dynamics::ControlAffine`]), and its FMI 2.0 co-simulation binding.
 //!
 //! The library part is pure math on nalgebra and allocates only at construction:

@@ -1,5 +1,5 @@
 //! The controller's own model of the plant: its belief of the helicopter parameters
-//! (`model.*`) scaled by mismatch factors (`mismatch.*`), DESIGN §3.
+//! (`model.*`) scaled by mismatch factors (`mismatch.*`), docs/design.md §3.
 
 use dynamics::{Helicopter, HelicopterParams};
 use serde::{Deserialize, Serialize};

@@ -1,5 +1,5 @@
 //! The RBF networks' centres and initial weights: loaded from a JSON network file (the form of
-//! `reference/seed42_network.json`) or drawn from a seeded generator.
+//! `tests/data/reference/seed42_network.json`, shipped in the FMU's `resources/`) or drawn from a seeded generator.
 
 use std::path::{Path, PathBuf};
 

@@ -1,5 +1,5 @@
 //! LearningController through its C ABI and our importer (the cdylib of this test build, opened
-//! as an FMU): the sampling rule of DESIGN §3, the interface of §4.2, parameter validation,
+//! as an FMU): the sampling rule of docs/design.md §3, the interface of §4.2, parameter validation,
 //! FMU state, and the robustness contract of §4.
 
 use dynamics::{DormandPrince, Helicopter, HelicopterParams, IntegratorSettings};

@@ -1,4 +1,4 @@
-//! Parity with the original notebook (DESIGN §8): the learning controller with the seed-42
+//! Parity with the original notebook (docs/design.md §8): the learning controller with the seed-42
 //! network in a closed loop with the nominal helicopter, integrated by one Dormand–Prince call
 //! (scipy RK45 equivalent) per 1 ms step with the voltages held, for 25 s, learning on and off,
 //! against `tests/data/reference/default_{on,off}/`.
@@ -174,7 +174,7 @@ fn compare_trajectory(which: &str, run: &Run) -> Deviations {
     d
 }
 
-/// The metrics of DESIGN §6 from every communication step.
+/// The metrics of docs/design.md §6 from every communication step.
 fn metrics(run: &Run) -> Vec<(&'static str, f64)> {
     let t_end = STEPS as f64 * H;
     let r2d = 180.0 / std::f64::consts::PI;
@@ -324,7 +324,8 @@ fn golden_values(r: &Row) -> [f64; 12] {
 
 /// Every 100th row against the golden run: `|ours − golden| ≤ 1e-12·max(1, |golden|)`.
 fn compare_golden(which: &str, run: &Run) {
-    const HEADER: &str = "t,theta,psi,dtheta,dpsi,Vp,Vy,fhat_theta,fhat_psi,J_hat,phi,residual_norm";
+    const HEADER: &str =
+        "t,theta,psi,dtheta,dpsi,Vp,Vy,fhat_theta,fhat_psi,J_hat,phi,residual_norm";
     let rows: Vec<[f64; 12]> = run.rows.iter().step_by(100).map(golden_values).collect();
     let path = golden_path(which);
     if std::env::var_os("GOLDEN_UPDATE").is_some() {

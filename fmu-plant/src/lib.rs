@@ -1,4 +1,4 @@
-//! `HelicopterPlant`: the 2-DOF laboratory helicopter (DESIGN §2, §4.1) as an FMI 2.0
+//! `HelicopterPlant`: the 2-DOF laboratory helicopter (docs/design.md §2, §4.1) as an FMI 2.0
 //! co-simulation FMU.
 //!
 //! Inputs (motor voltages, disturbance torques) are held constant over a communication step;

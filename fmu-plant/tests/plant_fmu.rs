@@ -1,5 +1,5 @@
 //! HelicopterPlant through its C ABI and our importer (the cdylib of this test build, opened as
-//! an FMU): the contract of DESIGN §4.1 and the robustness contract of §4.
+//! an FMU): the contract of docs/design.md §4.1 and the robustness contract of §4.
 
 use dynamics::{DormandPrince, Helicopter, HelicopterParams, IntegratorSettings};
 use fmi2::import::{ErrorStatus, Fmu, Instance, Status};

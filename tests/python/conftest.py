@@ -56,11 +56,11 @@ def controller_fmu() -> Path:
 
 @pytest.fixture(scope="session")
 def reference_dir() -> Path:
-    """tests/data/reference (the original notebook's runs, DESIGN §8)."""
+    """tests/data/reference (the original notebook's runs, docs/design.md §8)."""
     for needed in ("default_on/trajectory.csv", "default_off/trajectory.csv",
                    "default_on/metrics.json", "default_off/metrics.json", "seed42_network.json"):
         if not (REFERENCE_DIR / needed).is_file():
-            pytest.fail(f"reference data {REFERENCE_DIR / needed} is missing (DESIGN §8: "
+            pytest.fail(f"reference data {REFERENCE_DIR / needed} is missing (docs/design.md §8: "
                         f"tests/data/reference/ holds the original notebook's runs)", pytrace=False)
     return REFERENCE_DIR
 

@@ -8,7 +8,7 @@ can be reproduced exactly and the tools compared one difference at a time:
   "zero": no propagation, connectors start at 0 (the plant gets V = 0 over [t_0, t_1], the
   controller gets x = 0), as fmpy's `simulate_ssp` does.
 - `clock`: the (t, h) passed to `fmi2DoStep`.
-  "integer": t_k = k·h, h (our orchestrator, DESIGN §5);
+  "integer": t_k = k·h, h (our orchestrator, docs/design.md §5);
   "accumulate": t_{k+1} = t_k + h by repeated addition (fmpy's `simulate_ssp`);
   "libcosim": integer nanoseconds, t_k = (k·h_ns)/10⁹ and h_k = t_{k+1} − t_k (libcosim's
   `to_double_time_point` / `to_double_duration`, which differ from k·h and h by an ulp).

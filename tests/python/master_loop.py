@@ -1,4 +1,4 @@
-"""An fmpy master loop that couples HelicopterPlant and LearningController exactly as DESIGN §5.
+"""An fmpy master loop that couples HelicopterPlant and LearningController exactly as docs/design.md §5.
 
 Independent of our Rust orchestrator: it uses only fmpy's `FMU2Slave`. Fixed-step Gauss–Seidel:
 
@@ -38,7 +38,7 @@ PLANT_INPUTS = ["Vp", "Vy"]
 COLUMNS = (["time"] + [f"plant.{n}" for n in PLANT_OUTPUTS]
            + [f"controller.{n}" for n in CONTROLLER_OUTPUTS])
 
-# The original notebook's scenario (DESIGN §3, §8).
+# The original notebook's scenario (docs/design.md §3, §8).
 ORIGINAL_MISMATCH = {"mismatch.M": 1.2, "mismatch.Jy": 0.2, "mismatch.Jp": 0.1,
                      "mismatch.Kpy": 1.35, "mismatch.Kyy": 0.4}
 SEED42_NETWORK = "seed42_network.json"  # shipped in the controller FMU's resources/

@@ -1,4 +1,4 @@
-"""The run metrics of DESIGN §6, computed from a result recorded at every communication step.
+"""The run metrics of docs/design.md §6, computed from a result recorded at every communication step.
 
 Rows k = 0 … N of the result hold t_k = k·h, the plant state at t_k and the controller outputs at
 t_k (the voltages applied over [t_k, t_k + h]; `residual_norm`, `J_hat` from the learning update
@@ -80,7 +80,7 @@ def compute(result: dict, u_max: float = DEFAULT_U_MAX, kb=DEFAULT_KB,
     }
 
 
-# The fields of the reference metrics.json that compute() reproduces (DESIGN §6).
+# The fields of the reference metrics.json that compute() reproduces (docs/design.md §6).
 REFERENCE_FIELDS = [
     "rms_err_theta_deg", "rms_err_psi_deg", "max_abs_err_theta_deg", "max_abs_err_psi_deg",
     "rms_err_theta_deg_last5s", "rms_err_psi_deg_last5s", "max_abs_err_theta_deg_last5s",

@@ -81,7 +81,7 @@ def test_libcosim_plant_matches_fmpy(plant_fmu):
 @pytest.mark.controller
 def test_libcosim_coupled_plant_and_controller(plant_fmu, controller_fmu):
     """Both FMUs connected in libcosim (a Jacobi-type master: the controller acts as a
-    sampled-data controller with one step of transport delay, DESIGN §3): the run completes and
+    sampled-data controller with one step of transport delay, docs/design.md §3): the run completes and
     gives finite, bounded outputs that stay near the reference trajectory."""
     connections = [["plant", v, "controller", v] for v in STATE] + \
         [["controller", v, "plant", v] for v in ("Vp", "Vy")]

@@ -1,6 +1,6 @@
 """The fmpy master loop (master_loop.py) with both FMUs against the original notebook's runs.
 
-DESIGN §8: reference row k (every 10 ms) holds the state, reference and voltages at t_k and the
+docs/design.md §8: reference row k (every 10 ms) holds the state, reference and voltages at t_k and the
 f̂ used in those voltages (= our fhat_* at t_k, no shift); its J_hat, phi and residual_norm come
 from the learning update that uses X_{k+1}, i.e. our controller's outputs at t_k + h (one
 communication step later), so the comparison uses output recorded at every step. The §6 metrics
@@ -25,9 +25,9 @@ pytestmark = pytest.mark.controller
 STOP, STEP = 25.0, 0.001
 STATE = ["theta", "psi", "dtheta", "dpsi"]
 
-# Tolerances of the issue (a floor: an independent implementation got ≤ 3e-13 rad learning on,
-# ≤ 7e-11 rad learning off, ≤ 3e-8 V; DESIGN §8). The measured deviations are printed.
-TOL_STATE = 1e-6
+# Parity tolerances of docs/design.md §8 (an independent implementation got ≤ 3e-13 rad
+# learning on, ≤ 7e-11 rad learning off, ≤ 3e-8 V). The measured deviations are printed.
+TOL_STATE = 1e-9
 TOL_VOLTAGE = 1e-4
 TOL_FHAT = 1e-4
 TOL_LEARNING_DIAG = 1e-6   # J_hat, phi, residual_norm (absolute)
@@ -122,7 +122,7 @@ def test_master_loop_metrics_match_reference(plant_fmu, controller_fmu, referenc
 
 
 def test_learning_cuts_tracking_error(plant_fmu, controller_fmu):
-    """The headline of DESIGN §8: learning on cuts the RMS errors several-fold."""
+    """The headline of docs/design.md §8: learning on cuts the RMS errors several-fold."""
     on = metrics.compute(coupled_run(plant_fmu, controller_fmu, True))
     off = metrics.compute(coupled_run(plant_fmu, controller_fmu, False))
     assert on["rms_err_theta_deg"] < 0.2 * off["rms_err_theta_deg"]

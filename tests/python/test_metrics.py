@@ -1,4 +1,4 @@
-"""metrics.py on hand-made results: the windows of DESIGN §6 (needs no FMU)."""
+"""metrics.py on hand-made results: the windows of docs/design.md §6 (needs no FMU)."""
 
 from __future__ import annotations
 

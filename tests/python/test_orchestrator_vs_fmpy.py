@@ -5,7 +5,7 @@ SSD's bindings: seed-42 network file, mismatch M 1.2, Jy 0.2, Jp 0.1, Kpy 1.35, 
 on, and off with `-p controller.learning=false`) against `master_loop.run(...)` with the same
 parameters.
 
-Ordering: both masters are the Gauss–Seidel of DESIGN §5 and make the same FMI calls in the same
+Ordering: both masters are the Gauss–Seidel of docs/design.md §5 and make the same FMI calls in the same
 order on the same binaries: setupExperiment, parameters in the Instantiated state, propagation
 plant → controller → plant in initialization mode; per step k, t_k = k·h (integer count, never
 accumulated): get plant outputs, set controller inputs, get controller outputs (direct
@@ -14,7 +14,7 @@ t_end propagate once more and record the last row. Both FMUs are deterministic (
 randomness once the network is loaded), so every column — states, voltages, f̂, the critic's
 Ĵ/φ/‖e‖, the reference, and time — is expected to be bit-identical, and is (measured max
 deviation 0 in every column, learning on and off). No column has a reason to differ; the
-tolerances below are the issue's floor (1e-12 rad for the states; 1e-9 for the voltages and the
+tolerances below leave room for an ulp of libm difference only (1e-12 rad for the states; 1e-9 for the voltages and the
 other controller outputs, which the controller's gains make more sensitive to any state
 difference than the states themselves).
 """
@@ -78,5 +78,5 @@ def test_learning_flag_reaches_the_controller(orchestrator_bin, helicopter_ssd, 
     rms = {name: [float(np.sqrt(np.mean((r[f"plant.{a}"] - r[f"controller.{a}_d"]) ** 2)))
                   for a in ("theta", "psi")] for name, r in (("on", on), ("off", off))}
     print(f"RMS tracking error (rad) [pitch, yaw]: {rms}")
-    # DESIGN §8: learning cuts the RMS error from 13.17° to 0.356° (pitch), 27.52° to 2.53° (yaw).
+    # docs/design.md §8: learning cuts the RMS error from 13.17° to 0.356° (pitch), 27.52° to 2.53° (yaw).
     assert rms["on"][0] < 0.1 * rms["off"][0] and rms["on"][1] < 0.2 * rms["off"][1]

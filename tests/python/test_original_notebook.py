@@ -1,4 +1,4 @@
-"""The original Python the benchmark times (DESIGN §10 B1 (c)) is really the original.
+"""The original Python the benchmark times (docs/design.md §10 B1 (c)) is really the original.
 
 `bench/python/notebook.py` runs the notebook's loop on the real c4dynamics 2.6.0 environment;
 `bench/python/original.py` runs the replica (dynamics/tests/data/generate_scipy_vectors.py),

@@ -102,7 +102,7 @@ def test_open_loop_example_prints_summary_without_arguments():
 
 
 def test_gravity_pull_at_start_matches_the_model(plant_fmu):
-    """From rest at θ = 0 with no voltage, θ̈(0) = −M·g·Lcm/(Jp + M·Lcm²) (DESIGN §2): after one
+    """From rest at θ = 0 with no voltage, θ̈(0) = −M·g·Lcm/(Jp + M·Lcm²) (docs/design.md §2): after one
     1 ms step θ ≈ ½·θ̈·h² (to first order)."""
     r = simulate_fmu(str(plant_fmu), start_time=0.0, stop_time=0.001, output_interval=0.001,
                      output=STATE)

@@ -5,7 +5,7 @@ Notation: x_k = plant state at t_k = k·h; u_k = the controller's voltages compu
 it is given at t_k (its reference at t_k). The plant integrates [t_k, t_{k+1}] with whatever
 voltages it holds. How each master orders one step:
 
-- orchestrator, Gauss–Seidel (default, DESIGN §5): plant outputs → controller inputs, controller
+- orchestrator, Gauss–Seidel (default, docs/design.md §5): plant outputs → controller inputs, controller
   outputs (direct feedthrough) → plant inputs, then doStep(t_k, h) on both: the plant integrates
   [t_k, t_{k+1}] with u_k = C(x_k). Row k: x_k and u_k.
 - orchestrator, `--algorithm jacobi`: connected values propagated once in initialization mode
@@ -62,7 +62,7 @@ STATE = ["theta", "psi", "dtheta", "dpsi"]
 VOLTAGES = ["Vp", "Vy"]
 
 # Where two masters make the same calls in the same order with the same (t, h), the results are
-# bit-identical (0 measured everywhere below); 1e-12 rad is the floor and leaves room for
+# bit-identical (0 measured everywhere below); 1e-12 rad leaves room for
 # an ulp of libm difference only. The controller's gains amplify any state difference into the
 # voltages (libcosim's 1e-14 rad clock residual shows up as 7e-13 V), hence 1e-9 V for them.
 TOL_SAME = 1e-12

@@ -1,4 +1,4 @@
-"""XML and packaging gates (TOOLS.md): fmpy's validator (API and CLI) and fmutool's checker."""
+"""XML and packaging gates (docs/design.md §7): fmpy's validator (API and CLI) and fmutool's checker."""
 
 from __future__ import annotations
 

@@ -201,8 +201,6 @@ def check_reference_runs(runs):
     ok = True
     for which, (rows, _) in runs.items():
         path = HERE.parents[2] / 'tests/data/reference' / f'default_{which}' / 'trajectory.csv'
-        if not path.exists():
-            path = Path('/work/shared/reference') / f'default_{which}' / 'trajectory.csv'
         ref = list(csv.DictReader(open(path)))
         cols = ['t', 'theta', 'psi', 'dtheta', 'dpsi', 'theta_ref', 'psi_ref', 'Vp', 'Vy']
         bad = sum(1 for i, r in enumerate(ref)

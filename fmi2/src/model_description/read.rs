@@ -834,7 +834,7 @@ fn is_c_identifier(s: &str) -> bool {
 }
 
 /// Check a model description against the FMI 2.0 rules that importers enforce (see
-/// `TOOLS.md`), returning one human-readable line per problem (empty: no problem found).
+/// docs/design.md §7), returning one human-readable line per problem (empty: no problem found).
 ///
 /// Checked: `fmiVersion` is `"2.0"`; `guid`, `modelName` present; a `CoSimulation` element with a
 /// C-identifier `modelIdentifier`; variable names non-empty and unique; value references unique

@@ -85,7 +85,7 @@ impl InstanceState {
     pub fn allows(self, call: Call) -> bool {
         use InstanceState::*;
         match call {
-            // Reset is our recovery path from any state (DESIGN §4), Fatal included: it
+            // Reset is our recovery path from any state (docs/design.md §4), Fatal included: it
             // rebuilds the model from its start values.
             Call::Reset => true,
             Call::SetDebugLogging => self != Fatal,

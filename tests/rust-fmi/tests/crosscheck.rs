@@ -30,7 +30,7 @@ fn init(inst: &mut InstanceCS) {
 const H: f64 = 0.001;
 
 /// Linear pendulum-with-damping estimate of the plant from rest at θ = ψ = 0 under constant
-/// voltages, DESIGN §2 with cos θ ≈ 1, sin θ ≈ 0 (|θ| stays below 0.02 rad over 0.1 s, so the
+/// voltages, docs/design.md §2 with cos θ ≈ 1, sin θ ≈ 0 (|θ| stays below 0.02 rad over 0.1 s, so the
 /// neglected terms — 1 − cos θ, the ψ̇² and ψ̇·θ̇ couplings — are below 1e-3 relative): each axis is `x'' = a − c·x'` with
 /// `a = (drift + G·u)` at the start and `c` the viscous coefficient over the inertia, so
 /// `x(t) = (a/c)·(t − (1 − e^{−ct})/c)`.
@@ -116,7 +116,7 @@ fn plant_loads_and_steps_in_rust_fmi() {
         "replay after restoring the state differs"
     );
 
-    // h <= 0 is an error (DESIGN §4), reported as such through this importer too.
+    // h <= 0 is an error (docs/design.md §4), reported as such through this importer too.
     assert!(inst.do_step(0.1, 0.0, true).is_err());
     Common::terminate(&mut inst).ok();
 }
