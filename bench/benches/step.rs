@@ -125,21 +125,6 @@ fn fmi_exchange(c: &mut Criterion) {
             k += 1;
         })
     });
-    // The same calls the way the master's loop makes them (bare C calls, status compared).
-    let mut direct = fmu.instantiate("bench-direct", false).unwrap();
-    direct.setup_experiment(None, 0.0, None).unwrap();
-    direct.enter_initialization_mode().unwrap();
-    direct.exit_initialization_mode().unwrap();
-    let calls = direct.step_calls();
-    let mut k = 0u64;
-    c.bench_function("FMI exchange, same calls through StepCalls (master)", |b| {
-        b.iter(|| {
-            calls.set_real(&inputs, &[1.0, 2.0]).unwrap();
-            calls.do_step(k as f64 * 1e-3, 1e-3).unwrap();
-            calls.get_real(&outputs, &mut x).unwrap();
-            k += 1;
-        })
-    });
 }
 
 criterion_group!(benches, controller, plant, fmi_exchange);

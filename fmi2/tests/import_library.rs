@@ -1,4 +1,4 @@
-//! Loading shared libraries, and driving a real (tiny, C) FMU through the safe `Instance` API.
+//! Loading shared libraries, and driving a real (tiny, C) FMU through the safe `FmuInstance` API.
 //!
 //! The fake FMU (`tests/data/fake_fmu/fake_fmu.c`) is compiled here with the system C compiler
 //! (`$CC` or `cc`, which the crate's own build needs anyway). Each test gets its own copy of the
@@ -13,8 +13,8 @@ use std::sync::{Mutex, OnceLock};
 use fmi2::ffi::{fmi2Status, fmi2StatusKind};
 use fmi2::import::library::FUNCTION_NAMES;
 use fmi2::import::{
-    ErrorStatus, ExtractOptions, FmiError, Fmu, ImportError, Instance, LIBRARY_EXTENSION, Library,
-    PLATFORM, Status, StepCall, StepFailure,
+    ErrorStatus, ExtractOptions, FmiError, Fmu, FmuInstance, ImportError, LIBRARY_EXTENSION,
+    Library, PLATFORM, Status,
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -143,7 +143,7 @@ fn counters(fmu: &Fmu) -> (i32, i32) {
     }
 }
 
-fn initialized(fmu: &Fmu, name: &str) -> Instance {
+fn initialized(fmu: &Fmu, name: &str) -> FmuInstance {
     let mut inst = fmu.instantiate(name, true).unwrap();
     assert_eq!(
         inst.setup_experiment(Some(1e-6), 0.0, Some(10.0)).unwrap(),
@@ -154,7 +154,7 @@ fn initialized(fmu: &Fmu, name: &str) -> Instance {
     inst
 }
 
-fn y(inst: &Instance) -> f64 {
+fn y(inst: &FmuInstance) -> f64 {
     let mut out = [f64::NAN];
     inst.get_real(&[1], &mut out).unwrap();
     out[0]
@@ -444,42 +444,13 @@ fn fatal_stops_all_calls_and_skips_free() {
 }
 
 #[test]
-fn step_calls_move_the_same_values_as_the_safe_methods() {
+fn booleans_beyond_one_stack_chunk_are_all_converted() {
     let dir = fake_fmu_dir(|s| s);
     let fmu = Fmu::open(dir.path()).unwrap();
     let mut safe = initialized(&fmu, "safe");
-    let mut bare = initialized(&fmu, "bare");
-    for (k, u) in [0.5, 1.5, -2.0].into_iter().enumerate() {
-        let t = k as f64 * 0.1;
-        safe.set_real(&[0], &[u]).unwrap();
-        safe.set_integer(&[0], &[k as i32]).unwrap();
-        safe.set_boolean(&[0], &[k % 2 == 1]).unwrap();
-        safe.do_step(t, 0.1, true).unwrap();
-        let (mut r, mut i, mut b) = ([0.0; 2], [0; 1], [false; 1]);
-        safe.get_real(&[0, 1], &mut r).unwrap();
-        safe.get_integer(&[0], &mut i).unwrap();
-        safe.get_boolean(&[0], &mut b).unwrap();
-
-        let calls = bare.step_calls();
-        calls.set_real(&[0], &[u]).unwrap();
-        calls.set_integer(&[0], &[k as i32]).unwrap();
-        calls.set_boolean(&[0], &[k % 2 == 1]).unwrap();
-        calls.do_step(t, 0.1).unwrap();
-        let (mut r2, mut i2, mut b2) = ([f64::NAN; 2], [-1; 1], [k % 2 == 0; 1]);
-        calls.get_real(&[0, 1], &mut r2).unwrap();
-        calls.get_integer(&[0], &mut i2).unwrap();
-        calls.get_boolean(&[0], &mut b2).unwrap();
-        assert_eq!((r, i, b), (r2, i2, b2), "step {k}");
-    }
-    // fmi2Warning is success (the FMU logged it).
-    assert_eq!(bare.step_calls().set_real(&[0], &[13.0]), Ok(()));
-    // More Booleans than one stack chunk: passed in several calls, all converted.
+    // More Booleans than one stack chunk: passed in several calls, all converted (on the
+    // stack, no allocation per call).
     let many = vec![0u32; 150];
-    let mut out = vec![false; 150];
-    bare.step_calls().set_boolean(&many, &[true; 150]).unwrap();
-    bare.step_calls().get_boolean(&many, &mut out).unwrap();
-    assert!(out.iter().all(|&b| b));
-    // The safe methods convert the same way (on the stack, no allocation per call).
     safe.set_boolean(&many, &[true; 150]).unwrap();
     let mut out = vec![false; 150];
     assert_eq!(safe.get_boolean(&many, &mut out).unwrap(), Status::Ok);
@@ -492,64 +463,6 @@ fn step_calls_move_the_same_values_as_the_safe_methods() {
         ErrorStatus::Error,
         "unknown value reference 5",
     );
-}
-
-#[test]
-fn step_call_failures_become_the_errors_of_the_safe_methods() {
-    let dir = fake_fmu_dir(|s| s);
-    let fmu = Fmu::open(dir.path()).unwrap();
-    let mut a = initialized(&fmu, "a");
-    let mut b = initialized(&fmu, "b");
-
-    let failure = a.step_calls().do_step(0.0, 2.0).unwrap_err();
-    assert_eq!(
-        failure,
-        StepFailure {
-            call: StepCall::DoStep,
-            code: Some(2)
-        }
-    );
-    expect_error(
-        Err(a.step_error(failure)),
-        "fmi2DoStep",
-        ErrorStatus::Discard,
-        "step 2 too long",
-    );
-    let failure = b.step_calls().get_real(&[99], &mut [0.0]).unwrap_err();
-    assert_eq!(failure.call, StepCall::GetReal);
-    expect_error(
-        Err(b.step_error(failure)),
-        "fmi2GetReal",
-        ErrorStatus::Error,
-        "unknown value reference 99",
-    );
-
-    // fmi2Fatal marks the library fatal at once: the other instance is not called any more.
-    let mut a = initialized(&fmu, "a2");
-    a.step_calls().set_real(&[0], &[666.0]).unwrap();
-    let failure = a.step_calls().do_step(0.0, 0.1).unwrap_err();
-    assert_eq!(failure.code, Some(4));
-    assert!(fmu.library().unwrap().is_fatal());
-    expect_error(
-        Err(a.step_error(failure)),
-        "fmi2DoStep",
-        ErrorStatus::Fatal,
-        "the number of the beast at t=0",
-    );
-    let failure = b.step_calls().set_real(&[0], &[1.0]).unwrap_err();
-    assert_eq!(
-        failure,
-        StepFailure {
-            call: StepCall::SetReal,
-            code: None
-        }
-    );
-    let err = b.step_error(failure);
-    assert_eq!(
-        (err.function, err.status),
-        ("fmi2SetReal", ErrorStatus::Fatal)
-    );
-    assert!(err.detail.unwrap().contains("not called"));
 }
 
 #[test]
@@ -595,7 +508,7 @@ fn only_once_per_process_is_enforced() {
 #[test]
 fn instances_are_independent_send_and_keep_the_fmu_alive() {
     fn assert_send<T: Send>() {}
-    assert_send::<Instance>();
+    assert_send::<FmuInstance>();
     assert_send::<Fmu>();
 
     let dir = tempfile::tempdir().unwrap();

@@ -32,16 +32,16 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use fmi2::import::Fmu;
 use fmi2::model_description::Causality;
 
-use crate::algorithm::Algorithm;
+use crate::master::Algorithm;
 use crate::metrics::{self, Metrics, MetricsSpec};
 use crate::observer::{Column, Grid, Observer};
 use crate::plots;
-use crate::results::{BackgroundCsvWriter, CsvWriter, TimeSeries};
-use crate::slave::{ModelInfo, Value, base_type_name, causality_name};
+use crate::results::{CsvWriter, TimeSeries};
+use crate::slave::{SlaveDescription, Value, base_type_name, causality_name};
 use crate::ssp;
 use crate::sweep::{self, Outcome, Shard, SweepError, SweepOptions};
 use crate::system::{
-    ExperimentSettings, LoadError, ParamOverride, Scenario, SourceKind, output_every,
+    ExperimentSettings, LoadError, LoadedSystem, ParamOverride, SourceKind, output_every,
 };
 
 const EXIT_CODES: &str = "\
@@ -176,8 +176,7 @@ pub struct RunArgs {
     #[arg(long, short = 'o', value_name = "FILE", default_value = "results.csv")]
     pub output: PathBuf,
     /// Also write the run's timing as JSON: {"steps", "loop_s" (the stepping loop alone),
-    /// "finish_s" (after fmi2Terminate: the CSV writer writing the rows it had not yet written
-    /// when the loop ended, and flushing), "init_s" (setup, initialization and
+    /// "finish_s" (after fmi2Terminate: flushing the CSV), "init_s" (setup, initialization and
     /// fmi2Terminate), "total_s" (the whole command: loading and extracting the FMUs,
     /// instantiating, running, flushing the CSV), "us_per_step" (of the loop)}.
     #[arg(long, value_name = "FILE")]
@@ -486,24 +485,12 @@ pub struct RunReport {
 pub fn run(a: &RunArgs) -> Result<RunReport> {
     let started = Instant::now();
     let overrides = parse_params(&a.experiment.params)?;
-    let scenario = Scenario::load(&a.path)?;
-    let exp = scenario.experiment(&settings(&a.experiment))?;
+    let scenario = LoadedSystem::load(&a.path)?;
+    let exp = scenario.run_settings(&settings(&a.experiment))?;
     let every = output_every(a.experiment.output_interval, exp.step)?;
     let mut master = scenario.build(a.experiment.algorithm.into(), &overrides, debug_logging())?;
-    // With a core to spare, the CSV is formatted and written on its own thread: the stepping
-    // loop only copies each row.
-    let background = std::thread::available_parallelism().is_ok_and(|n| n.get() > 1);
-    let mut csv: Box<dyn Observer> = if background {
-        Box::new(
-            BackgroundCsvWriter::create(&a.output, every)
-                .with_context(|| format!("cannot write {}", a.output.display()))?,
-        )
-    } else {
-        Box::new(
-            CsvWriter::create(&a.output, every)
-                .with_context(|| format!("cannot write {}", a.output.display()))?,
-        )
-    };
+    let mut csv = CsvWriter::create(&a.output, every)
+        .with_context(|| format!("cannot write {}", a.output.display()))?;
     let show_progress = progress_enabled();
     let mut progress = Progress::new("run", show_progress);
     log::info!(
@@ -516,9 +503,9 @@ pub fn run(a: &RunArgs) -> Result<RunReport> {
     );
     // Without a bar, no observer that would only be asked every step whether to draw one.
     let result = if show_progress {
-        master.run(&exp, &mut [&mut *csv, &mut progress])
+        master.run(&exp, &mut [&mut csv, &mut progress])
     } else {
-        master.run(&exp, &mut [&mut *csv])
+        master.run(&exp, &mut [&mut csv])
     };
     match result {
         Ok(summary) => {
@@ -647,7 +634,7 @@ pub fn info(a: &InfoArgs, out: &mut dyn Write) -> Result<()> {
             f(de.tolerance)
         )?;
     }
-    let info = ModelInfo::from_description(md);
+    let info = SlaveDescription::from_description(md);
     writeln!(out, "\nVariables ({})", info.variables.len())?;
     let rows: Vec<[String; 8]> = info
         .variables
@@ -772,7 +759,7 @@ pub fn validate(path: &Path) -> Vec<String> {
         return problems;
     }
     drop(desc);
-    match Scenario::load(path) {
+    match LoadedSystem::load(path) {
         Ok(s) => match s.build(Algorithm::GaussSeidel, &[], false) {
             Ok(_) => {}
             Err(e) => problems.push(e.to_string()),
@@ -798,14 +785,14 @@ fn all_mismatches(path: &Path) -> Result<Vec<String>> {
     let mut components = Vec::new();
     for c in &desc.components {
         let fmu = Fmu::open(&c.path)?;
-        components.push(crate::system::ScenarioComponent {
+        components.push(crate::system::SystemComponent {
             name: c.name.clone(),
-            info: ModelInfo::from_description(fmu.model_description()),
+            info: SlaveDescription::from_description(fmu.model_description()),
             fmu,
             bindings: c.parameters.clone(),
         });
     }
-    let scenario = Scenario {
+    let scenario = LoadedSystem {
         kind: SourceKind::Ssd,
         path: path.to_owned(),
         components,
@@ -821,9 +808,9 @@ fn all_mismatches(path: &Path) -> Result<Vec<String>> {
 }
 
 /// The value `component.variable` will have at initialization: the last override, else the
-/// last binding, else the declared start value (see [`Scenario::effective_value`]).
+/// last binding, else the declared start value (see [`LoadedSystem::effective_value`]).
 pub fn effective_value(
-    scenario: &Scenario,
+    scenario: &LoadedSystem,
     overrides: &[ParamOverride],
     component: &str,
     variable: &str,
@@ -859,7 +846,7 @@ pub struct CompareReport {
 pub fn compare(a: &CompareArgs) -> Result<CompareReport> {
     let started = Instant::now();
     let user = parse_params(&a.experiment.params)?;
-    let scenario = Scenario::load(&a.system)?;
+    let scenario = LoadedSystem::load(&a.system)?;
     for name in [&a.plant, &a.controller] {
         if scenario.component(name).is_none() {
             return Err(UsageError(format!(
@@ -875,7 +862,7 @@ pub fn compare(a: &CompareArgs) -> Result<CompareReport> {
             .into());
         }
     }
-    let exp = scenario.experiment(&settings(&a.experiment))?;
+    let exp = scenario.run_settings(&settings(&a.experiment))?;
     let every = output_every(a.experiment.output_interval, exp.step)?;
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create {}", a.out.display()))?;
@@ -967,7 +954,11 @@ pub fn compare(a: &CompareArgs) -> Result<CompareReport> {
 
 /// The controller's network file, resolved against its FMU's `resources/` (None: the random
 /// network of the `seed` parameter, whose centres are not known outside the FMU).
-fn network_file(scenario: &Scenario, user: &[ParamOverride], controller: &str) -> Option<PathBuf> {
+fn network_file(
+    scenario: &LoadedSystem,
+    user: &[ParamOverride],
+    controller: &str,
+) -> Option<PathBuf> {
     let Some(Value::String(name)) = effective_value(scenario, user, controller, "network_file")
     else {
         return None;
@@ -1042,8 +1033,8 @@ pub fn sweep(a: &SweepArgs) -> Result<SweepReport> {
     };
     let overrides = parse_params(&a.experiment.params)?;
     let table = sweep::ScenarioTable::read(&a.scenarios)?;
-    let scenario = Scenario::load(&a.system)?;
-    let exp = scenario.experiment(&settings(&a.experiment))?;
+    let scenario = LoadedSystem::load(&a.system)?;
+    let exp = scenario.run_settings(&settings(&a.experiment))?;
     let every = output_every(a.experiment.output_interval, exp.step)?;
     let summary = a.out.join(match shard {
         Some(s) => s.summary_file(),

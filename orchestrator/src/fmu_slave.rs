@@ -1,19 +1,17 @@
 //! [`FmuSlave`]: the [`Slave`] trait over an FMI 2.0 co-simulation instance of
 //! [`fmi2::import`].
 
-use fmi2::import::{
-    ErrorStatus, FmiError, Fmu, FmuState, ImportError, Instance, StepCalls, StepFailure,
-};
+use fmi2::import::{ErrorStatus, FmiError, Fmu, FmuInstance, FmuState, ImportError};
 
-use crate::slave::{FailStatus, ModelInfo, Slave, SlaveError, SlaveResult};
+use crate::slave::{FailStatus, Slave, SlaveDescription, SlaveError, SlaveResult};
 
 /// How many of the FMU's most recent log messages an error quotes.
 pub const ERROR_LOG_LINES: usize = 8;
 
 /// One instance of an FMU, driven as a [`Slave`].
 pub struct FmuSlave {
-    instance: Instance,
-    info: ModelInfo,
+    instance: FmuInstance,
+    info: SlaveDescription,
     states: Vec<Option<FmuState>>,
 }
 
@@ -24,14 +22,14 @@ impl FmuSlave {
     pub fn new(fmu: &Fmu, instance_name: &str, debug_logging: bool) -> Result<Self, ImportError> {
         let instance = fmu.instantiate(instance_name, debug_logging)?;
         Ok(FmuSlave {
-            info: ModelInfo::from_description(fmu.model_description()),
+            info: SlaveDescription::from_description(fmu.model_description()),
             instance,
             states: Vec::new(),
         })
     }
 
     /// The underlying instance.
-    pub fn instance(&mut self) -> &mut Instance {
+    pub fn instance(&mut self) -> &mut FmuInstance {
         &mut self.instance
     }
 }
@@ -58,7 +56,7 @@ fn ok<T>(r: Result<T, FmiError>) -> SlaveResult {
 }
 
 impl Slave for FmuSlave {
-    fn model_info(&self) -> &ModelInfo {
+    fn description(&self) -> &SlaveDescription {
         &self.info
     }
 
@@ -128,14 +126,6 @@ impl Slave for FmuSlave {
 
     fn set_string(&mut self, vrs: &[u32], values: &[&str]) -> SlaveResult {
         ok(self.instance.set_string(vrs, values))
-    }
-
-    fn step_calls(&mut self) -> Option<StepCalls<'_>> {
-        Some(self.instance.step_calls())
-    }
-
-    fn step_error(&self, failure: StepFailure) -> SlaveError {
-        slave_error(self.instance.step_error(failure))
     }
 
     fn save_state(&mut self) -> SlaveResult<usize> {

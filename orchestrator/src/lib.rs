@@ -1,35 +1,34 @@
 //! An FMI 2.0 co-simulation master: library and the `orchestrator` command line.
 //!
-//! The parts, in the spirit of libcosim (see `STYLE.md`):
+//! The parts, in the spirit of libcosim:
 //!
 //! | module | role |
 //! |---|---|
-//! | [`slave`] | the abstract [`Slave`](slave::Slave) the master drives: batched get/set by value reference, initialization, `do_step`, state save/restore; [`ModelInfo`](slave::ModelInfo) describes its variables and direct-feedthrough dependencies |
+//! | [`slave`] | the abstract [`Slave`](slave::Slave) the master drives: batched get/set by value reference, initialization, `do_step`, state save/restore; [`SlaveDescription`](slave::SlaveDescription) describes its variables and direct-feedthrough dependencies |
 //! | [`fmu_slave`] | [`FmuSlave`](fmu_slave::FmuSlave): a `Slave` over an FMU instance of [`fmi2::import`] |
 //! | [`mock`] | in-process slaves given by closures, for tests |
-//! | [`algorithm`] | the fixed-step master of DESIGN §5: [`SystemBuilder`](algorithm::SystemBuilder) → [`Master`](algorithm::Master); Gauss–Seidel ordered by feedthrough (algebraic loops reported) or Jacobi; integer-step time |
-//! | `ports` | how the master's loop reaches the slaves: through the `Slave` trait, or when every component is an FMU, straight to the FMUs' C functions ([`fmi2::import::StepCalls`]) |
+//! | [`master`] | the fixed-step master of docs/design.md §5: [`build`](master::build) a system ([`SystemBuilder`](master::SystemBuilder)), [`schedule`](master::schedule) its stages (Gauss–Seidel ordered by feedthrough, algebraic loops reported; or Jacobi), [`run`](master::run) it ([`Master`](master::Master)); integer-step time |
 //! | [`observer`] | what watches a run ([`Observer`](observer::Observer)) |
 //! | [`results`] | the CSV writer and the in-memory [`TimeSeries`](results::TimeSeries) |
 //! | [`ssp`] | SSP 1.0 systems: read a `.ssp`/`.ssd`, [`pack_ssp`](ssp::pack_ssp) |
-//! | [`system`] | from a file (`.ssp`, `.ssd`, `.fmu`) to a [`Master`](algorithm::Master): FMUs opened, bindings and `--param` overrides applied, experiment settled |
+//! | [`system`] | from a file (`.ssp`, `.ssd`, `.fmu`) to a [`Master`](master::Master): FMUs opened, bindings and `--param` overrides applied, experiment settled |
 //! | [`metrics`] | DESIGN §6 metrics from full-resolution results |
 //! | [`plots`] | PNG plots of a learning on/off comparison |
 //! | [`sweep`] | many scenarios from a CSV table, in parallel (rayon; one instance set per worker, reset between scenarios), one metrics row each; shards for cluster job arrays and their merge; the Monte Carlo table generator |
 //! | [`cli`] | the subcommands `run`, `info`, `validate`, `compare`, `pack-ssp`, `sweep`, `merge`, `montecarlo` |
 //!
-//! Data flows one way: a [`Scenario`](system::Scenario) builds a `Master`; the master steps the
+//! Data flows one way: a [`LoadedSystem`](system::LoadedSystem) builds a `Master`; the master steps the
 //! slaves and hands rows to observers; metrics and plots are computed from the recorded series,
 //! outside the loop.
 //!
 //! ```no_run
-//! use orchestrator::algorithm::Algorithm;
+//! use orchestrator::master::Algorithm;
 //! use orchestrator::results::{CsvWriter, TimeSeries};
-//! use orchestrator::system::{ExperimentSettings, ParamOverride, Scenario};
+//! use orchestrator::system::{ExperimentSettings, ParamOverride, LoadedSystem};
 //! use orchestrator::metrics::{self, MetricsSpec};
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
-//! let scenario = Scenario::load("systems/helicopter.ssd".as_ref())?;
-//! let experiment = scenario.experiment(&ExperimentSettings::default())?; // 25 s, h = 1 ms
+//! let scenario = LoadedSystem::load("systems/helicopter.ssd".as_ref())?;
+//! let experiment = scenario.run_settings(&ExperimentSettings::default())?; // 25 s, h = 1 ms
 //! let off = ParamOverride::parse("controller.learning=false")?;
 //! let mut master = scenario.build(Algorithm::GaussSeidel, &[off], false)?;
 //! let mut csv = CsvWriter::create("results/learning_off.csv".as_ref(), 10)?; // every 10 ms
@@ -42,23 +41,22 @@
 //!
 //! Invariants of the stepping loop: t_k = t_start + k·h from the integer k; no name lookup and
 //! no heap allocation per step (value references resolved and buffers allocated by
-//! [`SystemBuilder::build`](algorithm::SystemBuilder::build); `tests/alloc.rs` counts); one
-//! batched get or set per component and type and stage, and no variable read twice per
-//! communication point (recording reuses what the exchange read); observers are finished
+//! [`SystemBuilder::build`](master::SystemBuilder::build); `tests/alloc.rs` counts); one
+//! batched get or set per component and type and stage, and one get per component and type for
+//! a recorded row; every call through the [`Slave`](slave::Slave) trait; observers are finished
 //! (flushed) on failure too, so results written before an error are kept. A
-//! [`Master`](algorithm::Master) can be [`reset`](algorithm::Master::reset) (`fmi2Reset`) and run
+//! [`Master`](master::Master) can be [`reset`](master::Master::reset) (`fmi2Reset`) and run
 //! again, which is how a [`sweep`] reuses one instance set per worker.
 
 #![warn(missing_docs)]
 
-pub mod algorithm;
 pub mod cli;
 pub mod fmu_slave;
+pub mod master;
 pub mod metrics;
 pub mod mock;
 pub mod observer;
 pub mod plots;
-mod ports;
 pub mod results;
 pub mod slave;
 pub mod ssp;

@@ -13,10 +13,10 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::algorithm::whole_steps;
+use crate::master::whole_steps;
 use crate::results::TimeSeries;
 use crate::slave::Value;
-use crate::system::{ParamOverride, Scenario};
+use crate::system::{LoadedSystem, ParamOverride};
 
 /// Where the signals are and the controller constants the metrics need.
 #[derive(Debug, Clone, PartialEq)]
@@ -53,7 +53,7 @@ impl MetricsSpec {
     /// initialization (override, else binding, else start value; the defaults above if the
     /// controller has no such Real variable).
     pub fn for_scenario(
-        scenario: &Scenario,
+        scenario: &LoadedSystem,
         overrides: &[ParamOverride],
         plant: &str,
         controller: &str,

@@ -10,7 +10,9 @@ use std::rc::Rc;
 
 use fmi2::model_description::{BaseType, Causality, Initial, Variability};
 
-use crate::slave::{FailStatus, ModelInfo, Slave, SlaveError, SlaveResult, Value, VariableInfo};
+use crate::slave::{
+    FailStatus, Slave, SlaveDescription, SlaveError, SlaveResult, Value, VariableInfo,
+};
 
 /// Calls made to mock slaves, shared between them to check the order across slaves.
 pub type CallLog = Rc<RefCell<Vec<String>>>;
@@ -25,7 +27,7 @@ type StepFn = Box<dyn FnMut(&mut Reals, f64, f64)>;
 /// A configurable in-process slave.
 pub struct MockSlave {
     name: String,
-    info: ModelInfo,
+    info: SlaveDescription,
     reals: Vec<f64>,
     integers: Vec<i32>,
     booleans: Vec<bool>,
@@ -43,7 +45,7 @@ pub struct MockSlave {
 /// Builds a [`MockSlave`].
 pub struct MockBuilder {
     name: String,
-    info: ModelInfo,
+    info: SlaveDescription,
     reals: Vec<f64>,
     integers: Vec<i32>,
     booleans: Vec<bool>,
@@ -182,7 +184,7 @@ impl MockSlave {
     pub fn builder(name: &str) -> MockBuilder {
         MockBuilder {
             name: name.to_owned(),
-            info: ModelInfo {
+            info: SlaveDescription {
                 model_name: name.to_owned(),
                 ..Default::default()
             },
@@ -236,7 +238,7 @@ fn out_of_range(function: &'static str) -> SlaveError {
 }
 
 impl Slave for MockSlave {
-    fn model_info(&self) -> &ModelInfo {
+    fn description(&self) -> &SlaveDescription {
         &self.info
     }
 

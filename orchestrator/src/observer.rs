@@ -1,6 +1,6 @@
 //! Observers of the stepping loop (libcosim's "observer" role).
 //!
-//! The [`Master`](crate::algorithm::Master) hands every observer the values of the recorded
+//! The [`Master`](crate::master::Master) hands every observer the values of the recorded
 //! variables at the communication points the observer [`wants`](Observer::wants); observers
 //! write files, keep series in memory or drive a progress bar, and never influence the
 //! simulation. [`crate::results`] holds the CSV writer and the in-memory series.

@@ -1,18 +1,17 @@
 //! The abstract co-simulation slave the master algorithm drives.
 //!
-//! Like libcosim's `slave` interface, [`Slave`] is the only thing the [`algorithm`](crate::algorithm)
+//! Like libcosim's `slave` interface, [`Slave`] is the only thing the [`algorithm`](crate::master)
 //! talks to: batches of values by value reference, the initialization calls, `do_step`, and
 //! FMU-state save/restore. The FMU importer implements it in
 //! [`fmu_slave`](crate::fmu_slave); unit tests implement it with in-process mock slaves.
 //!
-//! A slave describes its variables once, as a [`ModelInfo`] (names, value references, types,
+//! A slave describes its variables once, as a [`SlaveDescription`] (names, value references, types,
 //! causalities, start values and the direct-feedthrough dependencies of its outputs). The master
 //! resolves every name to a value reference before the first step, so the stepping loop makes no
 //! name lookups.
 
 use std::fmt;
 
-use fmi2::import::{StepCalls, StepFailure};
 use fmi2::model_description::{
     BaseType, Causality, DefaultExperiment, Initial, ModelDescription, Variability, VariableType,
     read::effective_initial,
@@ -116,7 +115,7 @@ pub struct VariableInfo {
     /// Declared start value, if any.
     pub start: Option<Value>,
     /// For outputs: the inputs this output depends on directly, as indices into
-    /// [`ModelInfo::variables`]. `None` means "may depend on every input" (attribute absent, or
+    /// [`SlaveDescription::variables`]. `None` means "may depend on every input" (attribute absent, or
     /// the output is not listed in `ModelStructure`); `Some(vec![])` means no direct feedthrough.
     pub dependencies: Option<Vec<usize>>,
     /// Unit, if declared (Real only).
@@ -140,7 +139,7 @@ impl VariableInfo {
 
 /// What the master knows about a slave's model: its name, variables and default experiment.
 #[derive(Debug, Clone, PartialEq, Default)]
-pub struct ModelInfo {
+pub struct SlaveDescription {
     /// Model name (`modelName`).
     pub model_name: String,
     /// Variables in `ModelVariables` order.
@@ -149,7 +148,7 @@ pub struct ModelInfo {
     pub default_experiment: Option<DefaultExperiment>,
 }
 
-impl ModelInfo {
+impl SlaveDescription {
     /// The index into [`variables`](Self::variables) of the variable named `name`.
     pub fn index_of(&self, name: &str) -> Option<usize> {
         self.variables.iter().position(|v| v.name == name)
@@ -189,7 +188,7 @@ impl ModelInfo {
     /// Build from a parsed `modelDescription.xml`. Output dependencies come from
     /// `ModelStructure/Outputs`, faithfully: an absent `dependencies` attribute (or an output not
     /// listed) means "depends on every input"; an empty one means "on none".
-    pub fn from_description(md: &ModelDescription) -> ModelInfo {
+    pub fn from_description(md: &ModelDescription) -> SlaveDescription {
         let n = md.model_variables.len();
         let mut variables: Vec<VariableInfo> = md
             .model_variables
@@ -228,7 +227,7 @@ impl ModelInfo {
                     .collect()
             });
         }
-        ModelInfo {
+        SlaveDescription {
             model_name: md.model_name.clone(),
             variables,
             default_experiment: md.default_experiment.clone(),
@@ -319,7 +318,7 @@ pub type SlaveResult<T = ()> = Result<T, SlaveError>;
 /// `vrs` and the value slices always have equal lengths.
 pub trait Slave {
     /// The model's variables (used once, to resolve names; never per step).
-    fn model_info(&self) -> &ModelInfo;
+    fn description(&self) -> &SlaveDescription;
 
     /// `fmi2SetupExperiment`.
     fn setup_experiment(
@@ -386,30 +385,6 @@ pub trait Slave {
     /// `fmi2FreeFMUstate` of a handle from [`save_state`](Self::save_state).
     fn release_state(&mut self, _state: usize) -> SlaveResult {
         Ok(())
-    }
-
-    /// The per-step calls as bare C calls, if this slave is an FMU instance. When every
-    /// component has them the master's stepping loop calls them directly instead of the
-    /// methods above (the same FMI calls, without a `Result` conversion per layer; see
-    /// [`StepCalls`]). The default: `None`.
-    fn step_calls(&mut self) -> Option<StepCalls<'_>> {
-        None
-    }
-
-    /// The error of a failed call of [`step_calls`](Self::step_calls), as the trait method
-    /// would have reported it.
-    fn step_error(&self, failure: StepFailure) -> SlaveError {
-        SlaveError::new(
-            failure.call.function(),
-            match failure.code {
-                Some(2) => FailStatus::Discard,
-                Some(3) => FailStatus::Error,
-                Some(4) => FailStatus::Fatal,
-                Some(_) => FailStatus::Other,
-                None => FailStatus::NotCalled,
-            },
-            "",
-        )
     }
 
     /// Set one value of any type (used for start values and overrides, not per step).
@@ -501,7 +476,7 @@ mod tests {
     #[test]
     fn model_info_keeps_dependencies_absent_versus_empty() {
         let md = fmi2::model_description::parse(XML).unwrap();
-        let info = ModelInfo::from_description(&md);
+        let info = SlaveDescription::from_description(&md);
         let idx = |n: &str| info.index_of(n).unwrap();
         // absent → may depend on every input
         assert_eq!(info.variables[idx("y_all")].dependencies, None);

@@ -4,7 +4,7 @@
 //! parameter, `component.variable`; each row is one scenario, its cells parsed by the variable's
 //! declared type like `--param` (an empty cell leaves the parameter as the system sets it).
 //! [`run_sweep`] runs the scenarios on a rayon thread pool: the FMUs are opened (extracted and
-//! loaded) once per sweep by [`Scenario::load`]; each worker instantiates one set of instances
+//! loaded) once per sweep by [`LoadedSystem::load`]; each worker instantiates one set of instances
 //! the first time it needs them and resets them (`fmi2Reset`) between its scenarios. Every
 //! scenario's results are kept in memory at full resolution and reduced to the DESIGN §6
 //! metrics; a scenario that fails (a value that does not parse or that the FMU refuses, an FMU
@@ -35,12 +35,12 @@ use std::time::{Duration, Instant};
 
 use fmi2::model_description::BaseType;
 
-use crate::algorithm::{Algorithm, Experiment, Master};
+use crate::master::{Algorithm, Master, RunSettings};
 use crate::metrics::{self, Metrics, MetricsSpec};
 use crate::observer::Observer;
 use crate::results::{CsvWriter, TimeSeries, write_f64};
 use crate::slave::Value;
-use crate::system::{ParamOverride, Scenario};
+use crate::system::{LoadedSystem, ParamOverride};
 
 /// The column of the scenario table that names each scenario.
 pub const NAME_COLUMN: &str = "name";
@@ -295,7 +295,7 @@ pub struct SweepOptions {
     /// Master algorithm.
     pub algorithm: Algorithm,
     /// The experiment, the same for every scenario.
-    pub experiment: Experiment,
+    pub experiment: RunSettings,
     /// Overrides applied to every scenario, before the table's values (which win).
     pub overrides: Vec<ParamOverride>,
     /// Worker threads (each with its own FMU instances), ≥ 1.
@@ -340,7 +340,7 @@ struct ResolvedColumn {
 
 /// Check `table`'s columns against `scenario`: each must name a variable the master may set.
 fn resolve_columns(
-    scenario: &Scenario,
+    scenario: &LoadedSystem,
     table: &ScenarioTable,
 ) -> Result<Vec<ResolvedColumn>, SweepError> {
     table
@@ -379,7 +379,7 @@ fn one_line(message: &str) -> String {
 
 /// Run one scenario on this worker's `master` (built on first use, reset when it has run).
 fn run_one(
-    scenario: &Scenario,
+    scenario: &LoadedSystem,
     opts: &SweepOptions,
     columns: &[ResolvedColumn],
     row: &ScenarioRow,
@@ -448,7 +448,7 @@ fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
 }
 
 /// The first component whose FMU can be instantiated only once per process, if any.
-pub fn once_per_process(scenario: &Scenario) -> Option<&str> {
+pub fn once_per_process(scenario: &LoadedSystem) -> Option<&str> {
     scenario
         .components
         .iter()
@@ -465,7 +465,7 @@ pub fn once_per_process(scenario: &Scenario) -> Option<&str> {
 /// How many workers a sweep of `scenarios` scenarios with `--jobs jobs` uses: no more than
 /// there are scenarios (at least one), and one if an FMU of the system can be instantiated only
 /// once per process (shards, i.e. processes, spread such a sweep).
-pub fn worker_count(scenario: &Scenario, jobs: usize, scenarios: usize) -> usize {
+pub fn worker_count(scenario: &LoadedSystem, jobs: usize, scenarios: usize) -> usize {
     let workers = jobs.min(scenarios).max(1);
     if once_per_process(scenario).is_some() {
         1
@@ -478,7 +478,7 @@ pub fn worker_count(scenario: &Scenario, jobs: usize, scenarios: usize) -> usize
 /// Returns their outcomes in table order. Fails only on a table that does not fit the system
 /// or bad settings; failing scenarios are outcomes with an error.
 pub fn run_sweep(
-    scenario: &Scenario,
+    scenario: &LoadedSystem,
     table: &ScenarioTable,
     opts: &SweepOptions,
 ) -> Result<Vec<Outcome>, SweepError> {

@@ -1,10 +1,10 @@
 //! From a file on disk to a runnable [`Master`]: a `.ssp`, a bare `.ssd` or a single `.fmu`.
 //!
-//! [`Scenario::load`] opens the system description and every FMU it names (each extracted once,
+//! [`LoadedSystem::load`] opens the system description and every FMU it names (each extracted once,
 //! however many instances use it), and checks every connection and parameter binding against the
-//! FMUs' variables. [`Scenario::build`] instantiates the components, applies the bindings and
+//! FMUs' variables. [`LoadedSystem::build`] instantiates the components, applies the bindings and
 //! then the user's overrides ([`ParamOverride`], parsed by the variable's declared type), makes
-//! the connections and orders them ([`SystemBuilder`]). [`Scenario::experiment`] settles the
+//! the connections and orders them ([`SystemBuilder`]). [`LoadedSystem::run_settings`] settles the
 //! experiment: explicit settings first, then the system file's, then the FMUs'
 //! `DefaultExperiment`.
 
@@ -13,9 +13,9 @@ use std::path::{Path, PathBuf};
 
 use fmi2::import::{Fmu, ImportError};
 
-use crate::algorithm::{Algorithm, Experiment, Master, MasterError, SystemBuilder, whole_steps};
 use crate::fmu_slave::FmuSlave;
-use crate::slave::{ModelInfo, Value, base_type_name};
+use crate::master::{Algorithm, Master, MasterError, RunSettings, SystemBuilder, whole_steps};
+use crate::slave::{SlaveDescription, Value, base_type_name};
 use crate::ssp::{ConnectionDesc, ParameterValue, SspError, SystemDescription};
 
 /// What was loaded.
@@ -81,13 +81,13 @@ impl LoadError {
 
 /// One component of a loaded scenario.
 #[derive(Debug, Clone)]
-pub struct ScenarioComponent {
+pub struct SystemComponent {
     /// Instance name.
     pub name: String,
     /// The opened FMU (shared between instances of the same file).
     pub fmu: Fmu,
     /// Its variables.
-    pub info: ModelInfo,
+    pub info: SlaveDescription,
     /// Parameter values bound by the system file.
     pub bindings: Vec<ParameterValue>,
 }
@@ -137,13 +137,13 @@ pub const DEFAULT_STEPS: f64 = 500.0;
 
 /// A loaded system, ready to be instantiated (any number of times).
 #[derive(Debug)]
-pub struct Scenario {
+pub struct LoadedSystem {
     /// What kind of file it came from.
     pub kind: SourceKind,
     /// The file given.
     pub path: PathBuf,
     /// The components, in order.
-    pub components: Vec<ScenarioComponent>,
+    pub components: Vec<SystemComponent>,
     /// The connections (none for a single FMU).
     pub connections: Vec<ConnectionDesc>,
     /// The system's own experiment settings (`DefaultExperiment`, step size annotation).
@@ -158,10 +158,10 @@ fn is_fmu_file(path: &Path) -> bool {
         || path.is_dir()
 }
 
-impl Scenario {
+impl LoadedSystem {
     /// Load `path`: `.fmu` (or an extracted FMU directory) runs alone as component named after
     /// its model identifier; anything else is read as a system description (`.ssp`/`.ssd`).
-    pub fn load(path: &Path) -> Result<Scenario, LoadError> {
+    pub fn load(path: &Path) -> Result<LoadedSystem, LoadError> {
         if is_fmu_file(path) {
             let fmu = Fmu::open(path).map_err(|source| LoadError::Import {
                 component: path
@@ -172,11 +172,11 @@ impl Scenario {
                 source: Box::new(source),
             })?;
             let name = fmu.model_identifier().to_owned();
-            let info = ModelInfo::from_description(fmu.model_description());
-            return Ok(Scenario {
+            let info = SlaveDescription::from_description(fmu.model_description());
+            return Ok(LoadedSystem {
                 kind: SourceKind::Fmu,
                 path: path.to_owned(),
-                components: vec![ScenarioComponent {
+                components: vec![SystemComponent {
                     name,
                     fmu,
                     info,
@@ -232,15 +232,15 @@ impl Scenario {
         let mut components = Vec::new();
         for (c, key) in desc.components.iter().zip(&keys) {
             let fmu = opened[key].clone();
-            let info = ModelInfo::from_description(fmu.model_description());
-            components.push(ScenarioComponent {
+            let info = SlaveDescription::from_description(fmu.model_description());
+            components.push(SystemComponent {
                 name: c.name.clone(),
                 fmu,
                 info,
                 bindings: c.parameters.clone(),
             });
         }
-        let scenario = Scenario {
+        let scenario = LoadedSystem {
             kind,
             path: path.to_owned(),
             components,
@@ -259,7 +259,7 @@ impl Scenario {
     }
 
     /// The component named `name`.
-    pub fn component(&self, name: &str) -> Option<&ScenarioComponent> {
+    pub fn component(&self, name: &str) -> Option<&SystemComponent> {
         self.components.iter().find(|c| c.name == name)
     }
 
@@ -479,7 +479,7 @@ impl Scenario {
     /// The experiment: `settings` where given, else the system file's, else the first FMU
     /// `DefaultExperiment` that has the value; stop time defaults to 1 s, the step to 1/500 of
     /// the run.
-    pub fn experiment(&self, settings: &ExperimentSettings) -> Result<Experiment, LoadError> {
+    pub fn run_settings(&self, settings: &ExperimentSettings) -> Result<RunSettings, LoadError> {
         let defaults = self
             .components
             .iter()
@@ -503,7 +503,7 @@ impl Scenario {
             .or_else(|| first(|d| d.step_size))
             .unwrap_or((stop - start) / DEFAULT_STEPS);
         let tolerance = first(|d| d.tolerance);
-        let e = Experiment {
+        let e = RunSettings {
             start,
             stop,
             step,
@@ -557,7 +557,7 @@ impl Scenario {
 }
 
 /// `" (did you mean \"x\"?)"` for the closest variable name, or empty.
-fn suggestion(info: &ModelInfo, name: &str) -> String {
+fn suggestion(info: &SlaveDescription, name: &str) -> String {
     let lower = name.to_ascii_lowercase();
     let best = info
         .variables

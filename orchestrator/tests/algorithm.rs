@@ -3,7 +3,7 @@
 use std::cell::RefCell;
 use std::rc::Rc;
 
-use orchestrator::algorithm::{Algorithm, Experiment, MasterError, SystemBuilder};
+use orchestrator::master::{Algorithm, MasterError, RunSettings, SystemBuilder};
 use orchestrator::mock::{CallLog, MockSlave};
 use orchestrator::results::{CsvWriter, TimeSeries};
 use orchestrator::slave::Value;
@@ -38,8 +38,8 @@ fn loop_system(log: &CallLog) -> SystemBuilder {
     b
 }
 
-fn experiment(stop: f64, step: f64) -> Experiment {
-    Experiment {
+fn experiment(stop: f64, step: f64) -> RunSettings {
+    RunSettings {
         start: 0.0,
         stop,
         step,
@@ -51,7 +51,7 @@ fn new_log() -> CallLog {
     Rc::new(RefCell::new(Vec::new()))
 }
 
-fn run_series(b: SystemBuilder, alg: Algorithm, exp: &Experiment) -> TimeSeries {
+fn run_series(b: SystemBuilder, alg: Algorithm, exp: &RunSettings) -> TimeSeries {
     let mut master = b.build(alg).unwrap();
     let mut ts = TimeSeries::new();
     master.run(exp, &mut [&mut ts]).unwrap();
@@ -92,8 +92,9 @@ fn gauss_seidel_orders_by_feedthrough_and_steps_after_exchange() {
             "ctrl:fmi2SetReal(x_in)",
             "ctrl:fmi2GetReal(u)",
             "plant:fmi2SetReal(u)",
-            // recording every output reads nothing again: ctrl.u and plant.x were read by the
-            // exchange, and nothing set since can change them
+            // the row: one get per component of its recorded outputs, after the exchange
+            "ctrl:fmi2GetReal(u)",
+            "plant:fmi2GetReal(x)",
         ]
     );
     assert_eq!(ts.labels, ["ctrl.u", "plant.x"]);
@@ -435,7 +436,7 @@ fn reset_runs_again_with_per_run_start_values() {
     b.set_start("ctrl", "gain", Value::Real(1.0)).unwrap();
     let mut master = b.build(Algorithm::GaussSeidel).unwrap();
     let exp = experiment(0.3, 0.1);
-    let run = |master: &mut orchestrator::algorithm::Master| {
+    let run = |master: &mut orchestrator::master::Master| {
         let mut ts = TimeSeries::new();
         master.run(&exp, &mut [&mut ts]).unwrap();
         ts
@@ -473,32 +474,12 @@ fn reset_runs_again_with_per_run_start_values() {
     assert!(matches!(e, MasterError::UnknownComponent { .. }), "{e}");
 }
 
-/// The background writer writes exactly what the CSV writer writes (over several chunks, with
-/// an output interval), keeps the rows written before a failing step, and reports a write
-/// error of its thread.
+/// The CSV writer keeps the rows written before a failing step, and its write error comes back
+/// from the run.
 #[test]
-fn the_background_csv_writer_writes_what_the_csv_writer_writes() {
-    use orchestrator::results::BackgroundCsvWriter;
+fn the_csv_writer_keeps_the_rows_before_a_failure_and_reports_write_errors() {
     let dir = tempfile::tempdir().unwrap();
-    // 10 000 steps: the rows go round the writer's pool of chunks (16 × 256 rows) twice.
     let exp = experiment(10.0, 0.001);
-    for every in [1, 7] {
-        let direct = dir.path().join(format!("direct{every}.csv"));
-        let background = dir.path().join(format!("background{every}.csv"));
-        let mut m = loop_system(&new_log()).build(Algorithm::Jacobi).unwrap();
-        m.run(&exp, &mut [&mut CsvWriter::create(&direct, every).unwrap()])
-            .unwrap();
-        let mut m = loop_system(&new_log()).build(Algorithm::Jacobi).unwrap();
-        let mut w = BackgroundCsvWriter::create(&background, every).unwrap();
-        m.run(&exp, &mut [&mut w]).unwrap();
-        drop(w);
-        let (a, b) = (
-            std::fs::read(&direct).unwrap(),
-            std::fs::read(&background).unwrap(),
-        );
-        assert!(a.len() > 10_000 / every as usize);
-        assert!(a == b, "every {every}: the files differ");
-    }
     // A failing step: the rows up to the failure are there once run returns.
     let log = new_log();
     let mut b = SystemBuilder::new();
@@ -512,7 +493,7 @@ fn the_background_csv_writer_writes_what_the_csv_writer_writes() {
     b.connect("plant", "x", "ctrl", "x_in").unwrap();
     b.connect("ctrl", "u", "plant", "u").unwrap();
     let csv = dir.path().join("failed.csv");
-    let mut w = BackgroundCsvWriter::create(&csv, 1).unwrap();
+    let mut w = CsvWriter::create(&csv, 1).unwrap();
     let e = b
         .build(Algorithm::GaussSeidel)
         .unwrap()
@@ -522,9 +503,9 @@ fn the_background_csv_writer_writes_what_the_csv_writer_writes() {
     let text = std::fs::read_to_string(&csv).unwrap();
     assert_eq!(text.lines().count(), 1 + 2501, "rows k = 0 … 2500");
     assert!(text.lines().last().unwrap().starts_with("2.5,"));
-    // A device that is full: the writer thread's error comes back from the run.
+    // A device that is full: the write error comes back from the run.
     if std::path::Path::new("/dev/full").exists() {
-        let mut w = BackgroundCsvWriter::create("/dev/full".as_ref(), 1).unwrap();
+        let mut w = CsvWriter::create("/dev/full".as_ref(), 1).unwrap();
         let e = loop_system(&new_log())
             .build(Algorithm::GaussSeidel)
             .unwrap()
@@ -565,7 +546,7 @@ fn calls_between_steps(log: &CallLog, h: f64, n: u64) -> Vec<Vec<String>> {
 }
 
 #[test]
-fn a_recorded_output_rides_on_the_exchange_get_of_its_component() {
+fn a_row_is_read_with_one_get_per_component_where_one_is_recorded() {
     for alg in [Algorithm::GaussSeidel, Algorithm::Jacobi] {
         for interval in [1u64, 3] {
             let log = new_log();
@@ -589,15 +570,14 @@ fn a_recorded_output_rides_on_the_exchange_get_of_its_component() {
                     .iter()
                     .filter(|c| c.starts_with("ctrl:fmi2GetReal"))
                     .collect();
-                // One get of the controller per point: with y appended where a row is recorded.
-                let want = if k.is_multiple_of(interval) {
-                    "ctrl:fmi2GetReal(u,y)"
+                // The exchange's get of u, and where a row is recorded the row's get of u and y.
+                let want: &[&str] = if k.is_multiple_of(interval) {
+                    &["ctrl:fmi2GetReal(u)", "ctrl:fmi2GetReal(u,y)"]
                 } else {
-                    "ctrl:fmi2GetReal(u)"
+                    &["ctrl:fmi2GetReal(u)"]
                 };
                 assert_eq!(
-                    ctrl_gets,
-                    [want],
+                    ctrl_gets, want,
                     "{alg:?}, every {interval}, k = {k}: {calls:?}"
                 );
             }

@@ -1,27 +1,25 @@
 //! The stepping loop makes no heap allocation per step (DESIGN §5, issue 5 "fast master"): a
 //! counting global allocator sees the same number of allocations for a short and a four times
-//! longer run of the real helicopter system, for both algorithms, with the in-memory series, the
-//! CSV writer and the background CSV writer as observers. (The FMUs' own allocations go through their own allocators and
+//! longer run of the real helicopter system, for both algorithms, with the in-memory series and the
+//! CSV writer as observers. (The FMUs' own allocations go through their own allocators and
 //! are not counted: what is measured is the master, the importer and the observers.)
 
 use std::path::Path;
 
 use fmi2::testing::{CountingAllocator, allocations_on_this_thread};
 
-use orchestrator::algorithm::{Algorithm, Experiment};
-use orchestrator::results::{BackgroundCsvWriter, CsvWriter, TimeSeries};
-use orchestrator::system::Scenario;
+use orchestrator::master::{Algorithm, RunSettings};
+use orchestrator::results::{CsvWriter, TimeSeries};
+use orchestrator::system::LoadedSystem;
 
-/// Counts the allocations of the loop's thread only (the background writer's thread starts and
-/// parks on its own schedule; what it allocates is not per step either: rows go through a fixed
-/// pool of chunks).
+/// Counts the allocations of the loop's thread.
 #[global_allocator]
 static GLOBAL: CountingAllocator = CountingAllocator;
 
 /// Allocations made by the loop's thread in one run of `stop` seconds (h = 1 ms).
-fn allocations(scenario: &Scenario, algorithm: Algorithm, stop: f64) -> usize {
+fn allocations(scenario: &LoadedSystem, algorithm: Algorithm, stop: f64) -> usize {
     let mut master = scenario.build(algorithm, &[], false).unwrap();
-    let exp = Experiment {
+    let exp = RunSettings {
         start: 0.0,
         stop,
         step: 1e-3,
@@ -30,9 +28,9 @@ fn allocations(scenario: &Scenario, algorithm: Algorithm, stop: f64) -> usize {
     let mut series = TimeSeries::new();
     let mut csv = CsvWriter::new(std::io::sink(), 1);
     let dir = tempfile::tempdir().unwrap();
-    let mut background = BackgroundCsvWriter::create(&dir.path().join("r.csv"), 1).unwrap();
+    let mut file = CsvWriter::create(&dir.path().join("r.csv"), 1).unwrap();
     let before = allocations_on_this_thread();
-    let r = master.run(&exp, &mut [&mut series, &mut csv, &mut background]);
+    let r = master.run(&exp, &mut [&mut series, &mut csv, &mut file]);
     let during = allocations_on_this_thread() - before;
     r.unwrap();
     assert_eq!(series.len() as f64, stop * 1e3 + 1.0);
@@ -50,7 +48,7 @@ fn a_step_allocates_nothing() {
             p.display()
         );
     }
-    let scenario = Scenario::load(&root.join("systems/helicopter.ssd")).unwrap();
+    let scenario = LoadedSystem::load(&root.join("systems/helicopter.ssd")).unwrap();
     for algorithm in [Algorithm::GaussSeidel, Algorithm::Jacobi] {
         let short = allocations(&scenario, algorithm, 0.5);
         let long = allocations(&scenario, algorithm, 2.0);

@@ -1,13 +1,14 @@
-//! The [`FmuSlave`] adapter on the real packaged FMUs (`cargo xtask fmu` first), and the
-//! master's direct path to them against its trait path.
+//! The [`FmuSlave`] adapter on the real packaged FMUs, and the master driving them directly
+//! or wrapped in another [`Slave`] (the master has no FMU-specific path: both give the same
+//! bits and the same errors).
 
 use std::path::{Path, PathBuf};
 
 use fmi2::import::Fmu;
-use orchestrator::algorithm::{Algorithm, Experiment, Master, MasterError, SystemBuilder};
 use orchestrator::fmu_slave::FmuSlave;
+use orchestrator::master::{Algorithm, Master, MasterError, RunSettings, SystemBuilder};
 use orchestrator::results::TimeSeries;
-use orchestrator::slave::{FailStatus, ModelInfo, Slave, SlaveResult, Value};
+use orchestrator::slave::{FailStatus, Slave, SlaveDescription, SlaveResult, Value};
 
 fn plant_fmu() -> PathBuf {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/fmu/HelicopterPlant.fmu");
@@ -20,7 +21,7 @@ fn plant_fmu() -> PathBuf {
 }
 
 fn vr(s: &FmuSlave, name: &str) -> u32 {
-    s.model_info().variable(name).unwrap().value_reference
+    s.description().variable(name).unwrap().value_reference
 }
 
 #[test]
@@ -71,13 +72,12 @@ fn controller_fmu() -> PathBuf {
     plant_fmu().with_file_name("LearningController.fmu")
 }
 
-/// An [`FmuSlave`] the master sees only through the [`Slave`] methods (no `step_calls`), so
-/// the stepping loop takes its trait path instead of calling the FMU's C functions directly.
+/// An [`FmuSlave`] wrapped in another [`Slave`] that forwards every call.
 struct TraitOnly(FmuSlave);
 
 impl Slave for TraitOnly {
-    fn model_info(&self) -> &ModelInfo {
-        self.0.model_info()
+    fn description(&self) -> &SlaveDescription {
+        self.0.description()
     }
     fn setup_experiment(&mut self, start: f64, stop: Option<f64>, tol: Option<f64>) -> SlaveResult {
         self.0.setup_experiment(start, stop, tol)
@@ -152,7 +152,7 @@ fn helicopter(trait_only: bool, algorithm: Algorithm, plant_starts: &[(&str, Val
     sys.build(algorithm).unwrap()
 }
 
-const EXPERIMENT: Experiment = Experiment {
+const EXPERIMENT: RunSettings = RunSettings {
     start: 0.0,
     stop: 0.3,
     step: 1e-3,
@@ -160,7 +160,7 @@ const EXPERIMENT: Experiment = Experiment {
 };
 
 #[test]
-fn the_direct_fmu_path_and_the_trait_path_give_the_same_bits() {
+fn a_wrapped_fmu_slave_gives_the_same_bits() {
     for algorithm in [Algorithm::GaussSeidel, Algorithm::Jacobi] {
         let run = |trait_only: bool| {
             let mut every = TimeSeries::new();
@@ -186,7 +186,7 @@ fn the_direct_fmu_path_and_the_trait_path_give_the_same_bits() {
 }
 
 #[test]
-fn a_failing_step_reads_the_same_on_the_direct_path_and_the_trait_path() {
+fn a_failing_step_reads_the_same_wrapped_or_not() {
     let starts = [("max_internal_steps", Value::Integer(1))];
     let fail = |trait_only: bool| {
         let mut series = TimeSeries::new();

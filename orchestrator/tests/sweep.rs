@@ -9,7 +9,7 @@ use std::process::{Command, Output};
 use orchestrator::metrics::{self, Metrics, MetricsSpec};
 use orchestrator::results::TimeSeries;
 use orchestrator::sweep::{self, MonteCarlo};
-use orchestrator::system::{ParamOverride, Scenario};
+use orchestrator::system::{LoadedSystem, ParamOverride};
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -167,7 +167,7 @@ fn a_sweep_gives_exactly_the_metrics_of_run_for_each_scenario() {
     );
     assert_eq!(header, expected_header);
     assert_eq!(rows.len(), 4);
-    let scenario = Scenario::load(&sys).unwrap();
+    let scenario = LoadedSystem::load(&sys).unwrap();
     let params = &header[4..8];
     for (i, row) in rows.iter().enumerate() {
         assert_eq!(cell(&header, row, "index"), i.to_string());

@@ -317,11 +317,9 @@ fn instructions_per_step(
 
 /// From the file `orchestrator run --timing-json` wrote: the wall time of the stepping loop
 /// (`loop_s`), plus with `until_written` that of finishing the results after it (`finish_s`:
-/// the background CSV writer writing the rows it had not yet written when the loop ended), so
-/// that a writer lagging behind the loop cannot make a run writing every step look faster
-/// than its results are complete. The run without per-step output is timed without it: it
-/// measures the co-simulation itself, and its `finish_s` is only the writer thread's wake-up
-/// and exit for one row (about 0.4 ms on the 2-vCPU VM, 2 % of a 25 s run).
+/// flushing the CSV), so that a run writing every step is timed until its results are
+/// complete. The run without per-step output is timed without it: it measures the
+/// co-simulation itself.
 fn loop_seconds(timing: &Path, until_written: bool) -> Result<f64> {
     let t: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(timing)?)?;
     let loop_s = t["loop_s"].as_f64().context("timing JSON has no loop_s")?;
@@ -558,10 +556,10 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
             instructions_per_step(&|n| floor_cmd(n), "bench::run_floor", short, long)?,
         ),
         (
-            "orchestrator, both FMUs, CSV every step (main thread)",
+            "orchestrator, both FMUs, CSV every step",
             instructions_per_step(
                 &|n| orch_cmd(n, true),
-                "orchestrator::algorithm::Master::run",
+                "orchestrator::master::run::Master::run",
                 short,
                 long,
             )?,
@@ -570,7 +568,7 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
             "orchestrator, no per-step output",
             instructions_per_step(
                 &|n| orch_cmd(n, false),
-                "orchestrator::algorithm::Master::run",
+                "orchestrator::master::run::Master::run",
                 short,
                 long,
             )?,
@@ -584,7 +582,7 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
                         .args(["--stop-time", &(n as f64 * 1e-3).to_string()]);
                     c
                 },
-                "orchestrator::algorithm::Master::run",
+                "orchestrator::master::run::Master::run",
                 short,
                 long,
             )?,

@@ -6,9 +6,9 @@
 use std::path::PathBuf;
 
 use clap::Parser;
-use orchestrator::algorithm::Algorithm;
+use orchestrator::master::Algorithm;
 use orchestrator::results::TimeSeries;
-use orchestrator::system::{ExperimentSettings, Scenario};
+use orchestrator::system::{ExperimentSettings, LoadedSystem};
 
 /// Run a system through the orchestrator keeping every row in memory; print the loop's time.
 #[derive(Parser)]
@@ -22,8 +22,8 @@ struct Args {
 
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
-    let scenario = Scenario::load(&args.system)?;
-    let exp = scenario.experiment(&ExperimentSettings {
+    let scenario = LoadedSystem::load(&args.system)?;
+    let exp = scenario.run_settings(&ExperimentSettings {
         start: None,
         stop: Some(args.stop_time),
         step: Some(1e-3),

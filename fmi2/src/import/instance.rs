@@ -1,4 +1,4 @@
-//! [`Instance`]: one co-simulation instance of an FMU, driven through a safe, typed API.
+//! [`FmuInstance`]: one co-simulation instance of an FMU, driven through a safe, typed API.
 
 use std::ffi::{CStr, CString, c_int, c_void};
 use std::sync::Arc;
@@ -9,16 +9,16 @@ use crate::ffi::{
 };
 
 use super::Fmu;
+use super::booleans::{get_booleans, set_booleans};
 use super::error::{ErrorStatus, FmiError, ImportError, Status};
 use super::library::{Library, StatusCode, allocate_memory, free_memory};
 use super::logger::{LogRecord, LoggerEnv, fmi2rs_import_logger, status_from_code};
-use super::step_calls::{get_booleans, set_booleans};
 
-/// A saved FMU state (`fmi2FMUstate`), obtained from [`Instance::get_fmu_state`] or
-/// [`Instance::deserialize_fmu_state`].
+/// A saved FMU state (`fmi2FMUstate`), obtained from [`FmuInstance::get_fmu_state`] or
+/// [`FmuInstance::deserialize_fmu_state`].
 ///
 /// It belongs to the instance that made it and can only be used with (and freed by) that
-/// instance. Dropping it without [`Instance::free_fmu_state`] leaks it until the instance is
+/// instance. Dropping it without [`FmuInstance::free_fmu_state`] leaks it until the instance is
 /// freed (`fmi2FreeInstance` releases all memory of an instance).
 #[derive(Debug)]
 pub struct FmuState {
@@ -27,7 +27,7 @@ pub struct FmuState {
 }
 
 // SAFETY: an FmuState is an opaque handle that is only ever passed back to its own instance's
-// functions (checked by `owner`), which requires `&mut Instance`; moving the handle between
+// functions (checked by `owner`), which requires `&mut FmuInstance`; moving the handle between
 // threads moves no access to the state's memory.
 unsafe impl Send for FmuState {}
 
@@ -40,18 +40,18 @@ unsafe impl Send for FmuState {}
 /// the library are then deliberately leaked so that a misbehaving FMU cannot reach freed memory).
 ///
 /// # Threads
-/// `Instance` is `Send` but not `Sync`. FMI 2.0 does not require an FMU to be thread-safe, but it
+/// `FmuInstance` is `Send` but not `Sync`. FMI 2.0 does not require an FMU to be thread-safe, but it
 /// allows an instance to be used from different threads as long as the calls are not
-/// concurrent. Moving an `Instance` to another thread moves all access with it; not being `Sync`
+/// concurrent. Moving an `FmuInstance` to another thread moves all access with it; not being `Sync`
 /// means no two threads can call it at once, not even through `&self`. The logger's per-instance
 /// state is behind a mutex, and the shared [`Library`] is `Sync`. (An FMU that keeps per-thread
 /// state would break this; such an FMU does not conform to the standard.)
 ///
 /// ```compile_fail
 /// fn assert_sync<T: Sync>() {}
-/// assert_sync::<fmi2::import::Instance>(); // an Instance cannot be shared between threads
+/// assert_sync::<fmi2::import::FmuInstance>(); // an FmuInstance cannot be shared between threads
 /// ```
-pub struct Instance {
+pub struct FmuInstance {
     // Order matters for drop: the FMU instance is freed in `Drop::drop`; then the library
     // reference, then the FMU (which may remove the temporary directory), then the callbacks.
     component: fmi2Component,
@@ -65,11 +65,11 @@ pub struct Instance {
 // SAFETY: see "Threads" above. The raw component pointer is only used through `&self`/`&mut self`
 // methods of this non-`Sync` type; the callbacks and logger environment are heap-pinned and
 // thread-safe (`LoggerEnv` synchronises through a mutex); `Library` and `Fmu` are `Send + Sync`.
-unsafe impl Send for Instance {}
+unsafe impl Send for FmuInstance {}
 
-impl std::fmt::Debug for Instance {
+impl std::fmt::Debug for FmuInstance {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Instance")
+        f.debug_struct("FmuInstance")
             .field("name", &self.name)
             .field("model", &self.fmu.model_description().model_name)
             .field("component", &self.component)
@@ -90,17 +90,16 @@ fn bool_to_fmi(b: bool) -> fmi2Boolean {
 }
 
 /// Why a call was refused without calling the FMU.
-pub(super) const NOT_CALLED_AFTER_FATAL: &str =
-    "not called: an earlier call into this FMU returned fmi2Fatal";
+const NOT_CALLED_AFTER_FATAL: &str = "not called: an earlier call into this FMU returned fmi2Fatal";
 
-impl Instance {
+impl FmuInstance {
     pub(crate) fn instantiate(
         fmu: &Fmu,
         lib: Arc<Library>,
         instance_name: &str,
         visible: bool,
         logging_on: bool,
-    ) -> Result<Instance, ImportError> {
+    ) -> Result<FmuInstance, ImportError> {
         let md = fmu.model_description();
         let name_c = c_string("instance name", instance_name)?;
         let guid_c = c_string("guid", &md.guid)?;
@@ -139,7 +138,7 @@ impl Instance {
             });
         }
         // SAFETY: all strings are NUL-terminated and outlive the call; `callbacks` and the
-        // environment it points to are boxed and kept alive by the returned Instance until after
+        // environment it points to are boxed and kept alive by the returned FmuInstance until after
         // fmi2FreeInstance (or forever, after fmi2Fatal), so the FMU may keep the pointer.
         let component = unsafe {
             (lib.functions().instantiate)(
@@ -156,7 +155,7 @@ impl Instance {
             lib.instance_dropped();
             return Err(fail("returned NULL".into(), &env).into());
         }
-        Ok(Instance {
+        Ok(FmuInstance {
             component,
             lib,
             fmu: fmu.clone(),
@@ -198,23 +197,8 @@ impl Instance {
         }
     }
 
-    /// The raw component pointer (valid while `self` lives).
-    pub(super) fn component(&self) -> fmi2Component {
-        self.component
-    }
-
-    /// The library this instance was made by.
-    pub(super) fn library(&self) -> &Library {
-        &self.lib
-    }
-
     #[cold]
-    pub(super) fn not_called(
-        &self,
-        function: &'static str,
-        status: ErrorStatus,
-        why: &str,
-    ) -> FmiError {
+    fn not_called(&self, function: &'static str, status: ErrorStatus, why: &str) -> FmiError {
         FmiError {
             function,
             status,
@@ -235,7 +219,7 @@ impl Instance {
 
     #[cold]
     #[inline(never)]
-    pub(super) fn failure(&self, function: &'static str, code: StatusCode) -> FmiError {
+    fn failure(&self, function: &'static str, code: StatusCode) -> FmiError {
         let status = ErrorStatus::from_code(code);
         if status == ErrorStatus::Fatal {
             self.lib.set_fatal();
@@ -872,7 +856,7 @@ impl Instance {
     }
 }
 
-impl Drop for Instance {
+impl Drop for FmuInstance {
     fn drop(&mut self) {
         if self.lib.is_fatal() {
             log::warn!(

@@ -3,7 +3,7 @@
 //! All functions are resolved at load time (as fmpy and libcosim do), so a binary that lacks one
 //! fails early with the symbol's name. Status returns are declared as `c_int`, not as the
 //! `fmi2Status` enum, so that an out-of-range value from a non-conforming FMU is not undefined
-//! behaviour; [`Instance`](super::Instance) maps it to [`ErrorStatus::Invalid`](super::ErrorStatus).
+//! behaviour; [`FmuInstance`](super::FmuInstance) maps it to [`ErrorStatus::Invalid`](super::ErrorStatus).
 
 use std::ffi::{CStr, c_char, c_int, c_void};
 use std::path::{Path, PathBuf};
@@ -133,7 +133,7 @@ pub type GetStatusFn<T> =
 /// Every FMI 2.0 common and co-simulation function of one shared library.
 ///
 /// The pointers are valid only while the [`Library`] they came from is loaded; calling them is
-/// `unsafe` and must follow the FMI 2.0 standard. [`Instance`](super::Instance) is the safe API.
+/// `unsafe` and must follow the FMI 2.0 standard. [`FmuInstance`](super::FmuInstance) is the safe API.
 #[derive(Debug, Clone, Copy)]
 pub struct Functions {
     /// `fmi2GetTypesPlatform`.
@@ -246,7 +246,7 @@ pub const FUNCTION_NAMES: [&str; 34] = [
 
 /// A loaded FMU shared library with all its FMI 2.0 functions resolved.
 ///
-/// Shared (`Arc`) by the [`Fmu`](super::Fmu) and every [`Instance`](super::Instance) made from
+/// Shared (`Arc`) by the [`Fmu`](super::Fmu) and every [`FmuInstance`](super::FmuInstance) made from
 /// it, so the library stays loaded as long as any of them lives. It also carries the FMU-wide
 /// "fatal" flag: after any call returned `fmi2Fatal`, no instance of this library is called
 /// again.

@@ -21,27 +21,29 @@
 //!
 //! - [`archive`]: extraction into a private temporary directory (or use of a directory).
 //! - [`library`]: the shared library and its resolved functions.
-//! - [`Instance`]: one instance; FMI errors are [`FmiError`]s quoting the FMU's last log lines.
-//! - [`StepCalls`]: an instance's per-step calls as bare C calls, for a master's inner loop.
+//! - [`FmuInstance`]: one instance; FMI errors are [`FmiError`]s quoting the FMU's last log lines.
 //! - Logging: FMU messages go to the `log` crate (target `"fmu"`) and a per-instance ring
 //!   buffer ([`LogRecord`]).
 
 pub mod archive;
+mod booleans;
 mod error;
 mod instance;
 pub mod library;
 mod logger;
-mod step_calls;
 
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
 pub use archive::{Archive, ExtractOptions};
 pub use error::{ErrorStatus, FmiError, ImportError, Status};
-pub use instance::{FmuState, Instance};
+pub use instance::{FmuInstance, FmuState};
+
+/// The former name of [`FmuInstance`], kept for the FMU crates' own tests until they use the new
+/// name (it read like `fmi2::slave`'s instance, the exporter side).
+pub type Instance = FmuInstance;
 pub use library::Library;
 pub use logger::{LOG_RING_CAPACITY, LogRecord, status_name};
-pub use step_calls::{StepCall, StepCalls, StepFailure};
 
 use crate::model_description::{self, ModelDescription, ScalarVariable};
 
@@ -73,7 +75,7 @@ pub const LIBRARY_EXTENSION: &str = if cfg!(target_os = "macos") {
 /// An opened FMU: its files on disk, its parsed description, and (once loaded) its library.
 ///
 /// Cheap to clone (shared). The temporary directory is removed, and the library unloaded, when
-/// the last clone and the last [`Instance`] made from it are dropped.
+/// the last clone and the last [`FmuInstance`] made from it are dropped.
 #[derive(Debug, Clone)]
 pub struct Fmu {
     inner: Arc<FmuInner>,
@@ -223,9 +225,9 @@ impl Fmu {
         &self,
         instance_name: &str,
         logging_on: bool,
-    ) -> Result<Instance, ImportError> {
+    ) -> Result<FmuInstance, ImportError> {
         let lib = self.library()?;
-        Instance::instantiate(self, lib, instance_name, false, logging_on)
+        FmuInstance::instantiate(self, lib, instance_name, false, logging_on)
     }
 
     /// The variable called `name`, if any.
