@@ -5,7 +5,8 @@
 
 use fmi2::model_description::{BaseType, Causality};
 
-use super::run::{Batches, Buffers, Exchange, Master, Recorder, Stage};
+use super::exchange::{Batches, Buffers, Exchange, Recorder, Stage};
+use super::run::Master;
 use super::schedule::topological_stages;
 use super::{Algorithm, Connection, MasterError, VarRef};
 use crate::observer::Column;

@@ -5,8 +5,9 @@
 //!   value reference and every buffer allocated;
 //! - [`schedule`]: ordering the connections into Gauss–Seidel stages by the declared
 //!   direct-feedthrough dependencies, or reporting the algebraic loop that prevents it;
-//! - [`run`]: running it — initialization, the stepping loop (transfer stage by stage, record,
-//!   step) and the final exchange at t_end.
+//! - [`exchange`]: one communication step — transfer stage by stage, record, step — and the
+//!   loop over them with the final exchange at t_end;
+//! - [`run`]: running it — setup, start values, initialization, the loop, termination, reset.
 //!
 //! One run:
 //! 1. `fmi2SetupExperiment` on every slave; start values and overrides set (Instantiated state).
@@ -20,6 +21,7 @@
 //! 4. At t_N = t_end: the same exchange once more (no step) and the final row.
 
 pub mod build;
+pub mod exchange;
 pub mod run;
 pub mod schedule;
 
