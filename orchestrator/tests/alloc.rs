@@ -4,7 +4,7 @@
 //! CSV writer as observers. (The FMUs' own allocations go through their own allocators and
 //! are not counted: what is measured is the master, the importer and the observers.)
 
-use std::path::Path;
+mod common;
 
 use fmi2::testing::{CountingAllocator, allocations_on_this_thread};
 
@@ -39,16 +39,7 @@ fn allocations(scenario: &LoadedSystem, algorithm: Algorithm, stop: f64) -> usiz
 
 #[test]
 fn a_step_allocates_nothing() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
-    for name in ["HelicopterPlant", "LearningController"] {
-        let p = root.join("target/fmu").join(format!("{name}.fmu"));
-        assert!(
-            p.is_file(),
-            "{} is missing: build the FMUs first with `cargo xtask fmu`",
-            p.display()
-        );
-    }
-    let scenario = LoadedSystem::load(&root.join("systems/helicopter.ssd")).unwrap();
+    let scenario = LoadedSystem::load(&common::helicopter_system()).unwrap();
     for algorithm in [Algorithm::GaussSeidel, Algorithm::Jacobi] {
         let short = allocations(&scenario, algorithm, 0.5);
         let long = allocations(&scenario, algorithm, 2.0);

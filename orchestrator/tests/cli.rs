@@ -1,28 +1,15 @@
 //! End-to-end tests of the `orchestrator` binary on the real packaged FMUs
-//! (`target/fmu/*.fmu`, built by `cargo xtask fmu`) and the reference runs of DESIGN §8.
+//! (`target/fmu/*.fmu`, built on demand by `common::fmu_dir`) and the reference runs of
+//! docs/design.md §8.
+
+mod common;
 
 use std::fs;
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
-
-fn fmu(name: &str) -> PathBuf {
-    let p = root().join("target/fmu").join(format!("{name}.fmu"));
-    assert!(
-        p.is_file(),
-        "{} is missing: build the FMUs first with `cargo xtask fmu` (from {})",
-        p.display(),
-        root().display()
-    );
-    p
-}
+use common::{fmu, root};
 
 fn reference(case: &str) -> PathBuf {
     let p = root().join("tests/data/reference").join(case);

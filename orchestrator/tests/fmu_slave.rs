@@ -2,7 +2,7 @@
 //! or wrapped in another [`Slave`] (the master has no FMU-specific path: both give the same
 //! bits and the same errors).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use fmi2::import::Fmu;
 use orchestrator::fmu_slave::FmuSlave;
@@ -10,14 +10,10 @@ use orchestrator::master::{Algorithm, Master, MasterError, RunSettings, SystemBu
 use orchestrator::results::TimeSeries;
 use orchestrator::slave::{FailStatus, Slave, SlaveDescription, SlaveResult, Value};
 
+mod common;
+
 fn plant_fmu() -> PathBuf {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/fmu/HelicopterPlant.fmu");
-    assert!(
-        p.is_file(),
-        "{} is missing: build the FMUs first with `cargo xtask fmu`",
-        p.display()
-    );
-    p
+    common::fmu("HelicopterPlant")
 }
 
 fn vr(s: &FmuSlave, name: &str) -> u32 {
@@ -69,7 +65,7 @@ fn saved_states_restore_bit_identical_trajectories_and_errors_carry_the_log() {
 }
 
 fn controller_fmu() -> PathBuf {
-    plant_fmu().with_file_name("LearningController.fmu")
+    common::fmu("LearningController")
 }
 
 /// An [`FmuSlave`] wrapped in another [`Slave`] that forwards every call.

@@ -1,5 +1,5 @@
 //! End-to-end tests of `orchestrator sweep` and `orchestrator merge` on the real packaged FMUs
-//! (`target/fmu/*.fmu`, built by `cargo xtask fmu`): parity with `run` + the metrics code,
+//! (`target/fmu/*.fmu`, built on demand by `common::fmu_dir`): parity with `run` + the metrics code,
 //! independence of `--jobs` and of sharding, failing scenarios, and merge's checks.
 
 use std::fs;
@@ -11,24 +11,11 @@ use orchestrator::results::TimeSeries;
 use orchestrator::sweep::{self, MonteCarlo};
 use orchestrator::system::{LoadedSystem, ParamOverride};
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
+mod common;
+use common::root;
 
 fn system() -> PathBuf {
-    for name in ["HelicopterPlant", "LearningController"] {
-        let p = root().join("target/fmu").join(format!("{name}.fmu"));
-        assert!(
-            p.is_file(),
-            "{} is missing: build the FMUs first with `cargo xtask fmu` (from {})",
-            p.display(),
-            root().display()
-        );
-    }
-    root().join("systems/helicopter.ssd")
+    common::helicopter_system()
 }
 
 fn orchestrator(args: &[&str]) -> Output {
@@ -629,7 +616,7 @@ fn an_fmu_instantiable_once_per_process_runs_on_one_worker() {
     let sys = system();
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let fmus = root().join("target/fmu");
+    let fmus = common::fmu_dir().to_path_buf();
     fs::copy(
         fmus.join("HelicopterPlant.fmu"),
         d.join("HelicopterPlant.fmu"),
