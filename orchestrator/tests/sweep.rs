@@ -1,5 +1,5 @@
 //! End-to-end tests of `orchestrator sweep` and `orchestrator merge` on the real packaged FMUs
-//! (`target/fmu/*.fmu`, built by `cargo xtask fmu`): parity with `run` + the metrics code,
+//! (`target/fmu/*.fmu`, built on demand by `common::fmu_dir`): parity with `run` + the metrics code,
 //! independence of `--jobs` and of sharding, failing scenarios, and merge's checks.
 
 use std::fs;
@@ -9,26 +9,13 @@ use std::process::{Command, Output};
 use orchestrator::metrics::{self, Metrics, MetricsSpec};
 use orchestrator::results::TimeSeries;
 use orchestrator::sweep::{self, MonteCarlo};
-use orchestrator::system::{ParamOverride, Scenario};
+use orchestrator::system::{LoadedSystem, ParamOverride};
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
+mod common;
+use common::root;
 
 fn system() -> PathBuf {
-    for name in ["HelicopterPlant", "LearningController"] {
-        let p = root().join("target/fmu").join(format!("{name}.fmu"));
-        assert!(
-            p.is_file(),
-            "{} is missing: build the FMUs first with `cargo xtask fmu` (from {})",
-            p.display(),
-            root().display()
-        );
-    }
-    root().join("systems/helicopter.ssd")
+    common::helicopter_system()
 }
 
 fn orchestrator(args: &[&str]) -> Output {
@@ -167,7 +154,7 @@ fn a_sweep_gives_exactly_the_metrics_of_run_for_each_scenario() {
     );
     assert_eq!(header, expected_header);
     assert_eq!(rows.len(), 4);
-    let scenario = Scenario::load(&sys).unwrap();
+    let scenario = LoadedSystem::load(&sys).unwrap();
     let params = &header[4..8];
     for (i, row) in rows.iter().enumerate() {
         assert_eq!(cell(&header, row, "index"), i.to_string());
@@ -629,7 +616,7 @@ fn an_fmu_instantiable_once_per_process_runs_on_one_worker() {
     let sys = system();
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let fmus = root().join("target/fmu");
+    let fmus = common::fmu_dir().to_path_buf();
     fs::copy(
         fmus.join("HelicopterPlant.fmu"),
         d.join("HelicopterPlant.fmu"),
