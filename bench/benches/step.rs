@@ -1,4 +1,4 @@
-//! DESIGN §10 B2: where a step's time goes. Run with `cargo bench -p bench` (or through
+//! docs/design.md §10 B2: where a step's time goes. Run with `cargo bench -p bench` (or through
 //! `cargo xtask bench`, which also prints the end-to-end table).
 
 use criterion::{Criterion, black_box, criterion_group, criterion_main};

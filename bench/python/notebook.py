@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Time the original notebook itself (DESIGN §10 B1 (c)): its `run_controller` loop on the real
+"""Time the original notebook itself (docs/design.md §10 B1 (c)): its `run_controller` loop on the real
 c4dynamics 2.6.0 `helicopter` environment (a `c4dynamics.state`: `env.X` is rebuilt from the
 state attributes on every read, `env.store(t)` records every step), the notebook's controller
 functions, and scipy's solve_ivp(RK45) per 1 ms step.

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Time the original notebook's closed loop (DESIGN §10 B1 (c)).
+"""Time the original notebook's closed loop (docs/design.md §10 B1 (c)).
 
 Uses the replica in dynamics/tests/data/generate_scipy_vectors.py: the notebook's controller
 functions and c4dynamics 2.6.0's helicopter model code verbatim, integrated with scipy's

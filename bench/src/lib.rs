@@ -1,4 +1,4 @@
-//! The in-process floor of DESIGN §10 B1: the same Rust controller and plant as the FMUs, called
+//! The in-process floor of docs/design.md §10 B1: the same Rust controller and plant as the FMUs, called
 //! directly in one process (no FMI boundary, no dynamic loading), with the FMUs' semantics:
 //! per communication step the controller samples the plant state and commits, then the plant
 //! integrates one step with the held voltages.

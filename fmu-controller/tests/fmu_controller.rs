@@ -3,7 +3,7 @@
 //! FMU state, and the robustness contract of §4.
 
 use dynamics::{DormandPrince, Helicopter, HelicopterParams, IntegratorSettings};
-use fmi2::import::{ErrorStatus, Fmu, Instance, Status};
+use fmi2::import::{ErrorStatus, Fmu, FmuInstance, Status};
 use learning_controller::fmu::fmi2_exports::meta;
 use std::path::{Path, PathBuf};
 
@@ -38,7 +38,7 @@ fn fmu() -> Fmu {
 
 struct Controller {
     fmu: Fmu,
-    inst: Instance,
+    inst: FmuInstance,
     state_vrs: Vec<u32>,
     out_vrs: Vec<u32>,
 }

@@ -2,7 +2,7 @@
 //! an FMU): the contract of docs/design.md §4.1 and the robustness contract of §4.
 
 use dynamics::{DormandPrince, Helicopter, HelicopterParams, IntegratorSettings};
-use fmi2::import::{ErrorStatus, Fmu, Instance, Status};
+use fmi2::import::{ErrorStatus, Fmu, FmuInstance, Status};
 use helicopter_plant::fmi2_exports::meta;
 use std::path::Path;
 
@@ -20,7 +20,7 @@ fn fmu() -> Fmu {
 
 struct Plant {
     fmu: Fmu,
-    inst: Instance,
+    inst: FmuInstance,
 }
 
 impl Plant {

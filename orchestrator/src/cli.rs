@@ -58,7 +58,7 @@ with FMU debug logging switched on), -q only errors. RUST_LOG overrides both.";
 
 const SWEEP_HELP: &str = "\
 Summary (one row per scenario, in table order):
-  index,name,status,error,<the table's parameter columns>,<DESIGN §6 metrics>,wall_s
+  index,name,status,error,<the table's parameter columns>,<docs/design.md §6 metrics>,wall_s
   index: the scenario's 0-based row in the table; status: ok or failed; error: one line, empty
   when ok; metrics empty for a failed scenario; wall_s: the scenario's wall time (the only
   column that differs between two runs of the same sweep).

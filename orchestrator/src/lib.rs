@@ -12,7 +12,7 @@
 //! | [`results`] | the CSV writer and the in-memory [`TimeSeries`](results::TimeSeries) |
 //! | [`ssp`] | SSP 1.0 systems: read a `.ssp`/`.ssd`, [`pack_ssp`](ssp::pack_ssp) |
 //! | [`system`] | from a file (`.ssp`, `.ssd`, `.fmu`) to a [`Master`](master::Master): FMUs opened, bindings and `--param` overrides applied, experiment settled |
-//! | [`metrics`] | DESIGN §6 metrics from full-resolution results |
+//! | [`metrics`] | docs/design.md §6 metrics from full-resolution results |
 //! | [`plots`] | PNG plots of a learning on/off comparison |
 //! | [`sweep`] | many scenarios from a CSV table, in parallel (rayon; one instance set per worker, reset between scenarios), one metrics row each; shards for cluster job arrays and their merge; the Monte Carlo table generator |
 //! | [`cli`] | the subcommands `run`, `info`, `validate`, `compare`, `pack-ssp`, `sweep`, `merge`, `montecarlo` |

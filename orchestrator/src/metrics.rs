@@ -1,4 +1,4 @@
-//! The metrics of DESIGN §6, computed from full-resolution results (every communication step).
+//! The metrics of docs/design.md §6, computed from full-resolution results (every communication step).
 //!
 //! Windows, with N steps, t_k = t_start + k·h and t_end = t_N:
 //! - tracking errors, voltages, saturation and constraint violation: rows k = 0 … N−1 (the
@@ -31,7 +31,7 @@ pub struct MetricsSpec {
     /// Barrier bounds kb (rad): a step violates the constraint if |θ − θd| ≥ kb₁ or
     /// |ψ − ψd| ≥ kb₂.
     pub kb: [f64; 2],
-    /// Length of the final window (s), 5 in DESIGN §6.
+    /// Length of the final window (s), 5 in docs/design.md §6.
     pub last_window: f64,
 }
 
@@ -76,7 +76,7 @@ impl MetricsSpec {
 }
 
 /// The metrics of one run.
-#[allow(missing_docs)] // each field is documented by its key name in DESIGN §6
+#[allow(missing_docs)] // each field is documented by its key name in docs/design.md §6
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Metrics {
     /// N, the number of communication steps.
@@ -195,7 +195,7 @@ impl Metrics {
         "final_fhat_psi",
     ];
 
-    /// Every metric of DESIGN §6 as `(name, value)`, named as in [`COLUMNS`](Self::COLUMNS):
+    /// Every metric of docs/design.md §6 as `(name, value)`, named as in [`COLUMNS`](Self::COLUMNS):
     /// `n_steps`, `dt`, `T`, then [`rows`](Self::rows), then the final state (`final_theta`,
     /// `final_psi`, `final_dtheta`, `final_dpsi`: the elements of `final_state_at_T`) and the
     /// final f̂ (`final_fhat_theta`, `final_fhat_psi`: of `final_f_hat`). No timing.

@@ -1,4 +1,4 @@
-//! Results: the CSV writer (DESIGN §5) and the full-resolution in-memory series that metrics and
+//! Results: the CSV writer (docs/design.md §5) and the full-resolution in-memory series that metrics and
 //! plots are computed from.
 //!
 //! CSV format: header `time,<component>.<variable>,…`, one row per output interval plus the final

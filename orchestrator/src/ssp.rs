@@ -1,6 +1,6 @@
 //! System Structure and Parameterization (SSP 1.0): read a system, pack a self-contained `.ssp`.
 //!
-//! Supported (what DESIGN §5 and the cross-tool tests need, as fmpy and libcosim read it):
+//! Supported (what docs/design.md §5 and the cross-tool tests need, as fmpy and libcosim read it):
 //! - a `.ssp` zip with `SystemStructure.ssd` at its root (extracted into a private temporary
 //!   directory, kept while the [`SystemDescription`] lives), or a bare `.ssd` whose component
 //!   `source` URIs are relative to the `.ssd` file;

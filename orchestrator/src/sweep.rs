@@ -6,7 +6,7 @@
 //! [`run_sweep`] runs the scenarios on a rayon thread pool: the FMUs are opened (extracted and
 //! loaded) once per sweep by [`LoadedSystem::load`]; each worker instantiates one set of instances
 //! the first time it needs them and resets them (`fmi2Reset`) between its scenarios. Every
-//! scenario's results are kept in memory at full resolution and reduced to the DESIGN §6
+//! scenario's results are kept in memory at full resolution and reduced to the docs/design.md §6
 //! metrics; a scenario that fails (a value that does not parse or that the FMU refuses, an FMU
 //! error during the run) is reported with its error and does not stop the others.
 //!
@@ -804,7 +804,7 @@ pub fn merge(
     })
 }
 
-/// The mismatch factors of the original scenario (`systems/helicopter.ssd`, DESIGN §8): the
+/// The mismatch factors of the original scenario (`systems/helicopter.ssd`, docs/design.md §8): the
 /// controller's model of the plant has M × 1.2, Jp × 0.1, Jy × 0.2, Kpy × 1.35, Kyy × 0.4.
 pub const NOMINAL_MISMATCH: [(&str, f64); 5] = [
     ("mismatch.M", 1.2),

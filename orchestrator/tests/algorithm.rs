@@ -1,4 +1,4 @@
-//! The master algorithm (DESIGN §5) on in-process mock slaves.
+//! The master algorithm (docs/design.md §5) on in-process mock slaves.
 
 use std::cell::RefCell;
 use std::rc::Rc;

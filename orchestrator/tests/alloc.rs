@@ -1,4 +1,4 @@
-//! The stepping loop makes no heap allocation per step (DESIGN §5, issue 5 "fast master"): a
+//! The stepping loop makes no heap allocation per step (docs/design.md §5): a
 //! counting global allocator sees the same number of allocations for a short and a four times
 //! longer run of the real helicopter system, for both algorithms, with the in-memory series and the
 //! CSV writer as observers. (The FMUs' own allocations go through their own allocators and

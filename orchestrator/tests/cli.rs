@@ -129,7 +129,7 @@ fn parity(case: &str, learning: &str) {
         ("Vy", "controller.Vy", 0, 1e-6),
         ("fhat1", "controller.fhat_theta", 0, 1e-6),
         ("fhat2", "controller.fhat_psi", 0, 1e-6),
-        // DESIGN §8: the reference's learning signals of row k are ours at t_k + h.
+        // docs/design.md §8: the reference's learning signals of row k are ours at t_k + h.
         ("J_hat", "controller.J_hat", 1, 1e-8),
         ("phi", "controller.phi", 1, 1e-8),
         ("residual_norm", "controller.residual_norm", 1, 1e-8),

@@ -38,10 +38,6 @@ use std::sync::{Arc, Mutex};
 pub use archive::{Archive, ExtractOptions};
 pub use error::{ErrorStatus, FmiError, ImportError, Status};
 pub use instance::{FmuInstance, FmuState};
-
-/// The former name of [`FmuInstance`], kept for the FMU crates' own tests until they use the new
-/// name (it read like `fmi2::slave`'s instance, the exporter side).
-pub type Instance = FmuInstance;
 pub use library::Library;
 pub use logger::{LOG_RING_CAPACITY, LogRecord, status_name};
 
