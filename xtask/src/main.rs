@@ -4,6 +4,10 @@
 //! `modelDescription.xml` and `documentation/index.html` are taken from the built binary itself
 //! (its `fmi2rsModelDescription`/`fmi2rsDocumentation` exports), so the XML always matches the
 //! code that ships.
+//!
+//! `test` and `bench` first check what they need beyond a Rust toolchain (libclang, a Python
+//! with venv, valgrind, cargo-deny) and install what is missing when they can (`setup`), so
+//! that nothing fails halfway through a build for want of a system package.
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
@@ -13,6 +17,7 @@ use std::process::Command;
 mod bench;
 mod package;
 mod python;
+mod setup;
 
 #[derive(Parser)]
 #[command(
@@ -48,13 +53,20 @@ enum Cmd {
         #[arg(long, default_value_t = 15)]
         repetitions: usize,
     },
-    /// Run every test: cargo tests, the rust-fmi importer cross-check (needs libclang-dev), then
-    /// the cross-tool tests (fmpy, fmutool, libcosim) in a local Python venv (.venv, created on
-    /// first use with pinned versions).
+    /// Run every test: the dependency-licence check (cargo-deny), cargo tests, the rust-fmi
+    /// importer cross-check, then the cross-tool tests (fmpy, fmutool, libcosim) in a local
+    /// Python venv (.venv, created on first use with pinned versions) and the quick benchmarks.
+    /// First installs what is missing (libclang-dev, python3-venv, valgrind with apt-get when
+    /// root or with password-less sudo; cargo-deny into target/xtask-tools);
+    /// XTASK_NO_INSTALL=1 only reports.
     Test {
-        /// Skip the Python cross-tool tests.
+        /// Skip the Python cross-tool tests (and the quick benchmarks, which need the venv).
         #[arg(long)]
         no_python: bool,
+        /// Also run the long tests (`#[ignore = "long: ..."]`: heavy randomized accuracy
+        /// checks), in release mode.
+        #[arg(long)]
+        long: bool,
     },
 }
 
@@ -154,6 +166,8 @@ pub fn pack_ssp() -> Result<PathBuf> {
 
 fn main() -> Result<()> {
     let cli = Cli::parse();
+    let probe = setup::Probe::from_env();
+    let install = !setup::no_install();
     match cli.command {
         Cmd::Fmu => {
             build_fmus()?;
@@ -172,12 +186,28 @@ fn main() -> Result<()> {
             eprintln!("packed {}", path.display());
         }
         Cmd::Bench { quick, repetitions } => {
+            let needs = [setup::Need::PythonVenv, setup::Need::Valgrind];
+            setup::provide("cargo xtask bench", &needs, &probe, install)?;
             bench::bench(&bench::BenchOptions { quick, repetitions })?;
         }
-        Cmd::Test { no_python } => {
+        Cmd::Test { no_python, long } => {
+            const COMMAND: &str = "cargo xtask test";
+            let mut needs = vec![setup::Need::Libclang];
+            if !no_python {
+                needs.extend([setup::Need::PythonVenv, setup::Need::Valgrind]);
+            }
+            setup::provide(COMMAND, &needs, &probe, install)?;
+            let cargo_deny = setup::tools::cargo_deny(COMMAND, &probe, install)?;
+            setup::tools::check_licences(&cargo_deny)?;
             build_fmus()?;
             pack_ssp()?;
-            run(cargo().args(["test", "--workspace", "--release"]))?;
+            let mut tests = cargo();
+            tests.args(["test", "--workspace", "--release"]);
+            if long {
+                // One run with the long tests included, rather than the suite twice.
+                tests.args(["--", "--include-ignored"]);
+            }
+            run(&mut tests)?;
             // The rust-fmi importer (the Rust ecosystem's FMI master) loads and steps our FMUs.
             // A separate crate: its bindgen build needs libclang, which the workspace must not.
             run(cargo().args(["test", "--manifest-path", "tests/rust-fmi/Cargo.toml"]))?;
