@@ -79,24 +79,36 @@ fn version_of(program: &Path) -> Option<String> {
     })
 }
 
-/// The manifests whose dependency trees the licence check covers: the workspace and the
-/// separate rust-fmi cross-check crate.
-pub const LICENCE_CHECKED_MANIFESTS: &[&str] = &["Cargo.toml", "tests/rust-fmi/Cargo.toml"];
+/// The dependency trees the licence check covers: the workspace and the separate rust-fmi
+/// cross-check crate, with the diagnostics silenced for each (the `dejavu` exception of
+/// `deny.toml` belongs to the workspace's tree only).
+pub const LICENCE_CHECKED_TREES: &[(&str, &[&str])] = &[
+    ("Cargo.toml", &[]),
+    (
+        "tests/rust-fmi/Cargo.toml",
+        &["license-exception-not-encountered"],
+    ),
+];
 
-/// `cargo deny check licenses` over every tree of [`LICENCE_CHECKED_MANIFESTS`], against the
-/// allowlist in `deny.toml`. Only licences: the advisory check needs the advisory database from
-/// the internet.
+/// `cargo deny check licenses` over every tree of [`LICENCE_CHECKED_TREES`] (dev-dependencies
+/// included), against the allowlist in `deny.toml`. Only licences: the advisory check needs
+/// the advisory database from the internet.
 pub fn check_licences(cargo_deny: &Path) -> Result<()> {
-    for manifest in LICENCE_CHECKED_MANIFESTS {
-        run(Command::new(cargo_deny).current_dir(root()).args([
-            "deny",
-            "--manifest-path",
-            manifest,
-            "check",
-            "--config",
-            "deny.toml",
-            "licenses",
-        ]))?;
+    for (manifest, silenced) in LICENCE_CHECKED_TREES {
+        let mut c = Command::new(cargo_deny);
+        c.current_dir(root())
+            .args([
+                "--manifest-path",
+                manifest,
+                "--config",
+                "deny.toml",
+                "--locked",
+            ])
+            .arg("check");
+        for code in *silenced {
+            c.args(["--allow", code]);
+        }
+        run(c.arg("licenses"))?;
     }
     Ok(())
 }
