@@ -99,7 +99,9 @@ impl Probe {
     /// Whether `need` is there; otherwise what is missing, in one line.
     pub fn check(&self, need: Need) -> Result<(), String> {
         match need {
-            Need::Libclang => libclang::find(self).map(|_| ()),
+            Need::Libclang => {
+                libclang::find(self).and_then(|lib| libclang::check_parses_stddef(&lib))
+            }
             Need::PythonVenv => {
                 let Some(python) = self.find_executable(&self.python) else {
                     return Err(format!("no {} on PATH", self.python.to_string_lossy()));

@@ -9,12 +9,13 @@
 //! library `libclang-cpp.so.*` (installed by LLVM packages without libclang itself), keeps the
 //! ELF files of the target's word size and loads the one with the highest version.
 //!
-//! Parsing the FMI headers also needs clang's builtin headers (`stddef.h`), which libclang
-//! takes from `clang/<version>/include` next to its real location; libclang1 without
-//! libclang-common has the library but not these, so they are checked as well.
+//! Parsing the FMI headers also needs clang's builtin headers (`stddef.h`), which come in a
+//! separate package (libclang1 without libclang-common has the library but not these). Where
+//! libclang looks for them depends on how it was built, so [`check_parses_stddef`] simply asks
+//! the library found: it loads it and parses `#include <stddef.h>`.
 
 use super::Probe;
-use std::ffi::OsStr;
+use std::ffi::{CString, OsStr, c_char, c_int, c_uint, c_ulong, c_void};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -39,28 +40,16 @@ const FILE_PATTERNS: &[&str] = &[
     "libclang-*.so.*",
 ];
 
-/// The libclang the rust-fmi build would load, with its builtin headers checked; otherwise a
-/// one-line reason.
+/// The libclang the rust-fmi build would load; otherwise a one-line reason.
 pub fn find(probe: &Probe) -> Result<PathBuf, String> {
     let (candidates, searched) = candidates(probe);
     let valid: Vec<&PathBuf> = candidates.iter().filter(|p| is_native_elf(p)).collect();
-    let Some(best) = highest_version(&valid) else {
-        return Err(format!(
+    match highest_version(&valid) {
+        Some(best) => Ok(best.clone()),
+        None => Err(format!(
             "no libclang shared library ({}; libclang-cpp does not count) in {searched}",
             FILE_PATTERNS.join(", ")
-        ));
-    };
-    let real = std::fs::canonicalize(best).unwrap_or_else(|_| best.clone());
-    let dir = real.parent().unwrap_or(Path::new("/"));
-    if has_builtin_headers(dir) {
-        Ok(best.clone())
-    } else {
-        Err(format!(
-            "{} has no builtin headers ({}/clang/*/include/stddef.h), so bindgen cannot parse \
-             the FMI headers",
-            best.display(),
-            dir.display()
-        ))
+        )),
     }
 }
 
@@ -242,31 +231,130 @@ fn highest_version<'a>(candidates: &[&'a PathBuf]) -> Option<&'a PathBuf> {
     best.map(|(p, _)| p)
 }
 
-/// `libclang.so.1.2` → [1, 2], `libclang-14.so` and `libclang-14.so.1` → [14], else [].
+/// The version clang-sys reads from a file name, by its rule (the text after `libclang.so.`,
+/// or between `libclang-` and the last three characters), so that the same file wins:
+/// `libclang.so.1` → [1], `libclang-14.0.6.so` → [14, 0, 6], `libclang-14.so.14.0.6` →
+/// `14.so.14.` → [14, 0, 14, 0] (which beats the former, as in clang-sys).
 fn file_version(name: &OsStr) -> Vec<u32> {
     let name = name.to_string_lossy();
     let version = if let Some(v) = name.strip_prefix("libclang.so.") {
         v
-    } else if let Some(v) = name.strip_prefix("libclang-") {
-        v.split(".so").next().unwrap_or("")
+    } else if name.starts_with("libclang-") {
+        name.get(9..name.len().saturating_sub(3)).unwrap_or("")
     } else {
-        ""
+        return Vec::new();
     };
-    version
-        .split('.')
-        .filter(|s| !s.is_empty())
-        .map(|s| s.parse().unwrap_or(0))
-        .collect()
+    version.split('.').map(|s| s.parse().unwrap_or(0)).collect()
 }
 
-/// Whether `dir/clang/<version>/include/stddef.h` exists for some version.
-fn has_builtin_headers(dir: &Path) -> bool {
-    let Ok(versions) = std::fs::read_dir(dir.join("clang")) else {
-        return false;
+/// libclang's `CXUnsavedFile`: a file given to the parser from memory.
+#[repr(C)]
+struct UnsavedFile {
+    filename: *const c_char,
+    contents: *const c_char,
+    length: c_ulong,
+}
+
+/// `CXDiagnostic_Error`: diagnostics of this severity or worse mean the parse failed.
+const SEVERITY_ERROR: c_uint = 3;
+
+/// Load `library` and parse a C file that includes `<stddef.h>`, as bindgen will the FMI
+/// headers: an error when it cannot be loaded, or the parse reports an error (no builtin
+/// headers).
+pub fn check_parses_stddef(library: &Path) -> Result<(), String> {
+    type CreateIndex = unsafe extern "C" fn(c_int, c_int) -> *mut c_void;
+    type Parse = unsafe extern "C" fn(
+        *mut c_void,
+        *const c_char,
+        *const *const c_char,
+        c_int,
+        *mut UnsavedFile,
+        c_uint,
+        c_uint,
+    ) -> *mut c_void;
+    type NumDiagnostics = unsafe extern "C" fn(*mut c_void) -> c_uint;
+    type GetDiagnostic = unsafe extern "C" fn(*mut c_void, c_uint) -> *mut c_void;
+    type Severity = unsafe extern "C" fn(*mut c_void) -> c_uint;
+    type Dispose = unsafe extern "C" fn(*mut c_void);
+
+    let shown = library.display();
+    // SAFETY: loading libclang runs its initialisers, as bindgen's build script does when it
+    // loads the same file.
+    let lib = unsafe { libloading::Library::new(library) }
+        .map_err(|e| format!("{shown} cannot be loaded: {e}"))?;
+    // SAFETY: the types are those of the libclang C API (clang-c/Index.h) for these names.
+    let (create_index, parse, num_diagnostics, get_diagnostic, severity) = unsafe {
+        let sym = |name: &[u8]| {
+            lib.get::<*mut c_void>(name)
+                .map(|s| *s)
+                .map_err(|e| format!("{shown} is not libclang: {e}"))
+        };
+        (
+            std::mem::transmute::<*mut c_void, CreateIndex>(sym(b"clang_createIndex\0")?),
+            std::mem::transmute::<*mut c_void, Parse>(sym(b"clang_parseTranslationUnit\0")?),
+            std::mem::transmute::<*mut c_void, NumDiagnostics>(sym(b"clang_getNumDiagnostics\0")?),
+            std::mem::transmute::<*mut c_void, GetDiagnostic>(sym(b"clang_getDiagnostic\0")?),
+            std::mem::transmute::<*mut c_void, Severity>(sym(b"clang_getDiagnosticSeverity\0")?),
+        )
     };
-    versions
-        .filter_map(|e| e.ok())
-        .any(|e| e.path().join("include/stddef.h").is_file())
+    let dispose = |name: &[u8]| -> Result<Dispose, String> {
+        // SAFETY: the disposal functions all take the one handle they free.
+        unsafe { lib.get::<Dispose>(name).map(|s| *s) }
+            .map_err(|e| format!("{shown} is not libclang: {e}"))
+    };
+    let (dispose_diagnostic, dispose_unit, dispose_index) = (
+        dispose(b"clang_disposeDiagnostic\0")?,
+        dispose(b"clang_disposeTranslationUnit\0")?,
+        dispose(b"clang_disposeIndex\0")?,
+    );
+
+    let filename = CString::new("xtask_libclang_probe.c").expect("no NUL");
+    let contents = CString::new("#include <stddef.h>\nsize_t probe;\n").expect("no NUL");
+    let mut unsaved = UnsavedFile {
+        filename: filename.as_ptr(),
+        contents: contents.as_ptr(),
+        length: contents.as_bytes().len() as c_ulong,
+    };
+    // SAFETY: every pointer passed lives until the calls return; each handle is disposed of
+    // once, diagnostics before their unit, the unit before its index.
+    unsafe {
+        let index = create_index(0, 0);
+        if index.is_null() {
+            return Err(format!("{shown}: clang_createIndex failed"));
+        }
+        let unit = parse(
+            index,
+            filename.as_ptr(),
+            std::ptr::null(),
+            0,
+            &mut unsaved,
+            1,
+            0,
+        );
+        let result = if unit.is_null() {
+            Err(format!("{shown} cannot parse a C file"))
+        } else {
+            let mut errors = 0;
+            for i in 0..num_diagnostics(unit) {
+                let d = get_diagnostic(unit, i);
+                if severity(d) >= SEVERITY_ERROR {
+                    errors += 1;
+                }
+                dispose_diagnostic(d);
+            }
+            dispose_unit(unit);
+            if errors == 0 {
+                Ok(())
+            } else {
+                Err(format!(
+                    "{shown} cannot parse `#include <stddef.h>`: clang's builtin headers are \
+                     missing"
+                ))
+            }
+        };
+        dispose_index(index);
+        result
+    }
 }
 
 #[cfg(test)]
@@ -293,18 +381,11 @@ mod tests {
         fs::write(path, [0x7f, b'E', b'L', b'F', class, 1, 1, 0]).unwrap();
     }
 
-    fn headers(lib_dir: &Path, version: &str) {
-        let include = lib_dir.join("clang").join(version).join("include");
-        fs::create_dir_all(&include).unwrap();
-        fs::write(include.join("stddef.h"), "").unwrap();
-    }
-
     #[test]
     fn finds_the_debian_layout() {
         let t = tempfile::tempdir().unwrap();
         let lib = t.path().join("usr/lib/llvm-14/lib");
         elf(&lib.join("libclang-14.so.1"), 2);
-        headers(&lib, "14.0.6");
         assert_eq!(find(&probe(t.path())), Ok(lib.join("libclang-14.so.1")));
     }
 
@@ -324,36 +405,50 @@ mod tests {
         let t = tempfile::tempdir().unwrap();
         let lib = t.path().join("usr/lib32");
         elf(&lib.join("libclang.so"), 1);
-        headers(&lib, "14");
         assert!(find(&probe(t.path())).is_err());
     }
 
     #[test]
-    fn the_library_without_builtin_headers_is_reported() {
+    fn a_file_that_is_not_libclang_does_not_pass_the_parse_check() {
         let t = tempfile::tempdir().unwrap();
-        elf(&t.path().join("usr/lib/llvm-14/lib/libclang.so.1"), 2);
-        let err = find(&probe(t.path())).unwrap_err();
-        assert!(err.contains("stddef.h"), "{err}");
+        let fake = t.path().join("libclang.so.1");
+        elf(&fake, 2);
+        let err = check_parses_stddef(&fake).unwrap_err();
+        assert!(err.contains("cannot be loaded"), "{err}");
     }
 
     #[test]
-    fn a_symlink_is_checked_at_its_real_location() {
+    fn the_library_found_on_this_machine_parses_stddef_when_there_is_one() {
+        // Machine-dependent by nature: passes trivially where no libclang is installed.
+        if let Ok(lib) = find(&Probe::from_env()) {
+            let parsed = check_parses_stddef(&lib);
+            // Only an installed libclang-dev makes this a promise.
+            if Path::new("/usr/share/doc/libclang-dev").exists() {
+                assert_eq!(parsed, Ok(()), "{}", lib.display());
+            }
+        }
+    }
+
+    #[test]
+    fn the_file_clang_sys_prefers_wins() {
+        // Debian 12's libclang-14-dev: the same library under several names; clang-sys's
+        // version rule makes the multiarch `libclang-14.so.14.0.6` win.
         let t = tempfile::tempdir().unwrap();
-        let real = t.path().join("usr/lib/llvm-14/lib");
-        elf(&real.join("libclang-14.so.1"), 2);
-        headers(&real, "14.0.6");
         let multiarch = t.path().join("usr/lib/x86_64-linux-gnu");
-        fs::create_dir_all(&multiarch).unwrap();
-        std::os::unix::fs::symlink(
-            real.join("libclang-14.so.1"),
-            multiarch.join("libclang-15.so.1"),
-        )
-        .unwrap();
-        // The higher version in the name wins, and its headers are found through the link.
-        assert_eq!(
-            find(&probe(t.path())),
-            Ok(multiarch.join("libclang-15.so.1"))
-        );
+        let real = multiarch.join("libclang-14.so.14.0.6");
+        elf(&real, 2);
+        let llvm = t.path().join("usr/lib/llvm-14/lib");
+        fs::create_dir_all(&llvm).unwrap();
+        for name in [
+            "libclang-14.0.6.so",
+            "libclang-14.so.1",
+            "libclang.so.1",
+            "libclang.so",
+        ] {
+            std::os::unix::fs::symlink(&real, llvm.join(name)).unwrap();
+        }
+        std::os::unix::fs::symlink(&real, multiarch.join("libclang-14.so.1")).unwrap();
+        assert_eq!(find(&probe(t.path())), Ok(real));
     }
 
     #[test]
@@ -361,7 +456,6 @@ mod tests {
         let t = tempfile::tempdir().unwrap();
         let system = t.path().join("usr/lib/llvm-14/lib");
         elf(&system.join("libclang.so.1"), 2);
-        headers(&system, "14");
         let mut p = probe(t.path());
         p.libclang_path = Some(t.path().join("nowhere").into());
         let err = find(&p).unwrap_err();
@@ -369,7 +463,6 @@ mod tests {
 
         let own = t.path().join("opt/llvm/lib");
         elf(&own.join("libclang.so"), 2);
-        headers(&own, "17");
         p.libclang_path = Some(own.clone().into());
         assert_eq!(find(&p), Ok(own.join("libclang.so")));
         p.libclang_path = Some(own.join("libclang.so").into());
@@ -381,7 +474,6 @@ mod tests {
         let t = tempfile::tempdir().unwrap();
         let prefix = t.path().join("opt/llvm-18");
         elf(&prefix.join("lib/libclang.so.18"), 2);
-        headers(&prefix.join("lib"), "18");
         let bin = t.path().join("bin");
         fs::create_dir_all(&bin).unwrap();
         let script = bin.join("llvm-config");
@@ -405,7 +497,15 @@ mod tests {
             file_version(OsStr::new("libclang.so.13.0.1")),
             vec![13, 0, 1]
         );
-        assert_eq!(file_version(OsStr::new("libclang-14.so.1")), vec![14]);
+        assert_eq!(
+            file_version(OsStr::new("libclang-14.0.6.so")),
+            vec![14, 0, 6]
+        );
+        assert_eq!(file_version(OsStr::new("libclang-14.so.1")), vec![14, 0]);
+        assert_eq!(
+            file_version(OsStr::new("libclang-14.so.14.0.6")),
+            vec![14, 0, 14, 0]
+        );
         assert_eq!(file_version(OsStr::new("libclang.so")), Vec::<u32>::new());
     }
 }
