@@ -1,4 +1,4 @@
-//! `cargo xtask bench`: the benchmarks of DESIGN §10, measured side by side in one run, printed
+//! `cargo xtask bench`: the benchmarks of docs/design.md §10, measured side by side in one run, printed
 //! as one table and written to `target/bench/bench.json`.
 //!
 //! - B1, one scenario (the default 25 s run, learning on): the in-process floor (no FMI), the
@@ -7,7 +7,7 @@
 //!   original Python:
 //!   the notebook's loop on c4dynamics (`bench/python/notebook.py`) and its plain numpy/scipy
 //!   replica (`bench/python/original.py`). Wall time per run, µs per step, ratio to the floor;
-//!   median and spread over the repetitions; then the DESIGN §10 targets, met or not.
+//!   median and spread over the repetitions; then the docs/design.md §10 targets, met or not.
 //! - B2, where a step's time goes: the criterion micro-benchmarks of `bench/benches/step.rs`.
 //! - B3, many scenarios: `orchestrator sweep` over N mismatch scenarios on 1 and on all cores.
 //!
@@ -197,7 +197,7 @@ fn python_wall(python: &Path, script: &Path, stop_time: f64) -> Result<Option<f6
     })?))
 }
 
-/// The speed targets of DESIGN §10, each as one line: measured ratio, target, met or not.
+/// The speed targets of docs/design.md §10, each as one line: measured ratio, target, met or not.
 fn targets(b1: &[Sample]) -> Vec<String> {
     let find = |prefix: &str| b1.iter().find(|s| s.name.starts_with(prefix));
     let Some(orchestrated) = find("orchestrator, both") else {
@@ -211,7 +211,7 @@ fn targets(b1: &[Sample]) -> Vec<String> {
             ratio <= target
         };
         lines.push(format!(
-            "target: orchestrated {what}: {ratio:.2}× (DESIGN §10: {} {target}×) {}",
+            "target: orchestrated {what}: {ratio:.2}× (docs/design.md §10: {} {target}×) {}",
             if faster { "≥" } else { "≤" },
             if met { "met" } else { "NOT met" }
         ));
@@ -454,7 +454,7 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
     // (one with --quick), each followed at once by an orchestrated run, so that its speed-up is
     // a median of paired ratios like the others (a shared machine's slow stretch lasting
     // seconds would otherwise land on one side only). The notebook itself (its loop on
-    // c4dynamics, `notebook.py`) is the baseline of DESIGN §10; the replica (`original.py`,
+    // c4dynamics, `notebook.py`) is the baseline of docs/design.md §10; the replica (`original.py`,
     // the same maths on plain numpy) shows what c4dynamics' state machinery costs.
     let python_reps = if quick { 1 } else { 3 };
     let orchestrated_loop = || -> Result<f64> {

@@ -42,7 +42,7 @@ enum Cmd {
     },
     /// Pack target/ssp/helicopter.ssp: systems/helicopter.ssd with both FMUs inside.
     Ssp,
-    /// The benchmarks of DESIGN §10 (B1 one scenario vs floor/fmpy/original Python, B2 where a
+    /// The benchmarks of docs/design.md §10 (B1 one scenario vs floor/fmpy/original Python, B2 where a
     /// step's time goes, B3 sweep throughput); table on stdout, JSON in target/bench/.
     Bench {
         /// Short horizon and one repetition (what the test suite runs).
