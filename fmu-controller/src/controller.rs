@@ -19,7 +19,7 @@ use crate::blf::{BlfControl, SingularAllocation, fma_chain, fma_chain_rev};
 use crate::config::{ConfigError, ControllerConfig};
 use crate::critic::{critic_update_on, residual_cost};
 use crate::network::Network;
-use crate::rbf::rbf_basis_scalar;
+use crate::rbf::rbf_basis;
 
 /// A sample the controller cannot process; the committed state is left untouched.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -591,27 +591,10 @@ impl<M: ControlAffine> LearningController<M> {
                 s.outputs.residual_norm = fma_chain(n, |i| (e[i], e[i])).sqrt();
             }
             // Both layers at X_k (critic: Hn = Hc(X_k) straight into the new state's Hp; actor:
-            // Ha(X_k)); on the AVX2 path in one kernel call.
+            // Ha(X_k)).
             let net = &self.network;
-            #[cfg(target_arch = "x86_64")]
-            if AVX2 {
-                // SAFETY: AVX2 = true only if the CPU has AVX2 and FMA (the caller's contract).
-                unsafe {
-                    crate::rbf::rbf_basis2_avx2(
-                        x,
-                        &net.critic_centers,
-                        cfg.bc,
-                        &mut s.hp,
-                        &net.actor_centers,
-                        cfg.ba,
-                        &mut sc.ha,
-                    )
-                };
-            }
-            if !AVX2 || cfg!(not(target_arch = "x86_64")) {
-                rbf_basis_scalar(x, &net.critic_centers, cfg.bc, &mut s.hp);
-                rbf_basis_scalar(x, &net.actor_centers, cfg.ba, &mut sc.ha);
-            }
+            rbf_basis(x, &net.critic_centers, cfg.bc, &mut s.hp);
+            rbf_basis(x, &net.actor_centers, cfg.ba, &mut sc.ha);
             let cost = residual_cost(&sc.e, &cfg.qe);
             // SAFETY: with AVX2 = true the CPU has AVX2 and FMA (the caller's contract) and this
             // is inlined into `sample_avx2`, compiled for them.

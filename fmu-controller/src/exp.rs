@@ -1,42 +1,200 @@
-//! `exp` for the RBF layers: bit-identical to glibc's x86-64 `exp` (the FMA variant
-//! `__exp_fma` that glibc ≥ 2.28 selects on every CPU with AVX2 and FMA), as a scalar function
-//! and as a 4-lane AVX2 kernel.
+//! Our own `exp`, written from the mathematics, as a scalar function ([`exp`]) and as an
+//! in-place slice form ([`exp_in_place`]) with a 4-lane AVX2 + FMA kernel chosen at run time.
+//! The RBF layers use the slice form on their 32 and 64 arguments (see [`crate::rbf`]).
 //!
-//! # Why a port, and why this one
+//! # Method
 //!
-//! The 96 `exp` calls of the two RBF layers were the largest single cost of a closed-loop step
-//! (about 50 instructions each through the PLT, the errno wrapper and the ifunc'd kernel, and
-//! they block vectorising the layer). A vectorised `exp` from a crate (e.g. `sleef`-style
-//! kernels) would be ≤ 1 ulp but round differently from glibc now and then, moving the closed
-//! loop away from the bits it has now. Porting glibc's own algorithm keeps every bit: glibc's
-//! `exp` is Szabolcs Nagy's table-driven kernel from ARM's optimized-routines
-//! (`math/exp.c`, `math/exp_data.c`, MIT / Apache-2.0-with-LLVM-exception; error
-//! < 0.51 ulp): `x = k·ln2/N + r` with `N = 128`, `2^(k/N)` from a 128-entry table of
-//! `(tail, scale bits)`, a degree-5 polynomial in `r`. glibc compiles it with `-mfma -mavx2`
-//! for `__exp_fma`, and GCC contracts these products into FMAs (read from the disassembly of
-//! glibc 2.36's `libm.so.6`):
+//! 1. **Range reduction.** `x = k·ln2 + r` with `k = round(x/ln2)`, so `|r| ≤ ln2/2` and
+//!    `eˣ = 2ᵏ·eʳ`. `k` is rounded by adding `1.5·2⁵²` to `x·log₂e` (one FMA): the sum's low
+//!    significand bits are then `k` itself, which later build `2ᵏ`. `ln2` is split
+//!    Cody–Waite style into `LN2_HI` (42 significant bits, so `k·LN2_HI` is exact for `|k| < 2¹¹`)
+//!    and `LN2_LO`: `r_hi = x − k·LN2_HI` is exact, `r = r_hi − k·LN2_LO` is rounded, and its
+//!    rounding error is kept as `r_lo` (`|r_lo| ≤ 2⁻⁵⁵`), so the reduced argument is the
+//!    double-double `r + r_lo`.
+//! 2. **Polynomial.** `eʳ ≈ 1 + r + r²·P(r)` with `P(r) = C[0] + C[1]·r + … + C[10]·r¹⁰` and
+//!    `C[0] = 1/2`: the minimax fit of the relative error on `|r| ≤ ln2/2` (relative error of
+//!    the rounded coefficients 2⁻⁶⁰·⁰). `e^(r + r_lo) ≈ eʳ + r_lo·(1 + r)`.
+//! 3. **Summation.** The two large terms are added without error: `1 + r = hi + lo` (Fast2Sum,
+//!    `|r| < 1`), `r² = r2 + r2_err` (one FMA), `hi + r2/2 = s + s_lo` (Fast2Sum). The rest,
+//!    `s_lo + lo + r2_err/2 + r_lo·(1 + r) + r³·(C[1] + … + C[10]·r⁹)` (at most 0.008), is
+//!    rounded once and added to `s` last.
+//! 4. **Scaling.** The sum is multiplied by `2ᵏ` built from the exponent bits (exact while the
+//!    result is normal).
 //!
-//! ```text
-//! kd  = fma(x, N/ln2, 0x1.8p52);  ki = bits(kd);  kd −= 0x1.8p52
-//! r   = fma(kd, −ln2hi/N, x);  r = fma(kd, −ln2lo/N, r)
-//! tmp = fma(r2·r2, fma(r, C5, C4), fma(fma(r, C3, C2), r2, tail + r)),  r2 = r·r
-//! exp = fma(scale, tmp, scale),  scale = bits(T[2i+1] + (ki << 45)),  tail = T[2i],  i = ki mod N
-//! ```
+//! The error before the last rounding is at most about 2⁻⁵⁸·⁷ relative (0.02 ulp), so the result
+//! is within about 0.52 ulp of `eˣ` (0.5223 ulp was the worst seen against 60-digit `decimal`):
+//! the correctly rounded value except when `eˣ` lies within 0.02 ulp of a midpoint.
+//! The constants come from `fmu-controller/tools/derive_exp.py`
+//! (Python 3, standard library only: Remez exchange in exact `decimal` arithmetic); rerun it
+//! from the repository root with `python3 fmu-controller/tools/derive_exp.py --check` (or
+//! `--write` to regenerate `fmu-controller/tools/exp_constants.txt`, which the test
+//! `constants_are_the_derivation` compares with the constants here bit for bit).
 //!
-//! [`exp`] (the scalar port, [`dynamics::glibc::exp`], re-exported here; the constants and
-//! the table live there too) and the AVX2 kernel perform exactly these operations (an FMA is
-//! exact-then-rounded
-//! in hardware and in software alike), so they return glibc's bits on every machine — also on
-//! a CPU without FMA, where glibc itself would pick its non-FMA variant and could differ by an
-//! ulp. The constants and the table are glibc's `__exp_data` (the same numbers as
-//! optimized-routines' `exp_data.c` for `N = 128`). The tests compare [`exp`] and the kernel
-//! with the platform's `f64::exp` bit for bit on x86-64 glibc with FMA.
+//! # Range and special values
 //!
-//! Arguments outside `2⁻⁵⁴ ≤ |x| < 512` (tiny, huge, subnormal results, ±∞, NaN) take glibc's
-//! special-case paths, ported as well; the AVX2 kernel flags such lanes and the RBF layer
-//! recomputes them with [`exp`].
+//! The kernel covers `|x| < 708` (then `k ∈ [−1021, 1021]`: `2ᵏ` and the result are normal).
+//! Outside it (`exp_outside_fast_range`, also the lanes of the AVX2 kernel that fall there)
+//! the same kernel runs with `2ᵏ` applied in two steps: results above `f64::MAX` give `+∞`
+//! (`x > 709.782712893384`), subnormal results are rounded twice (still ≤ 1 ulp), results below
+//! half the smallest subnormal give `0` (`x < −745.1332191019411`); `NaN → NaN`, `+∞ → +∞`,
+//! `−∞ → 0`, `exp(±0) = 1`, as `f64::exp`.
+//!
+//! # Bits, speed and accuracy
+//!
+//! The scalar form uses [`f64::mul_add`] for every FMA of the AVX2 form and both run the one
+//! generic `exp_kernel`, so they give identical bits lane by lane on every CPU. Without FMA
+//! hardware (or when not inlined into code compiled for FMA) `mul_add` is the libm `fma`
+//! call: correct, only slower.
+//!
+//! Measured against the platform's `f64::exp` (glibc 2.36, x86-64):
+//! - `accuracy_against_the_platform_exp` (about 200 000 arguments over `[−745, 710]`, the RBF
+//!   range, every binade, the special values): at most 1 ulp, 0.17 % of the results differ;
+//! - `accuracy_long` (`cargo test -p fmu-controller --lib --release -- --ignored accuracy_long`,
+//!   10⁷ random arguments over `[−745, 710]` and a dense grid of 10⁷ over the RBF range
+//!   `[−60, 0]`): at most 1 ulp, 0.17 % (random) and 0.16 % (grid) differ.
 
-pub use dynamics::glibc::exp;
+use std::ops::{Add, Mul, Neg, Sub};
+
+/// `log₂e = 1/ln2`, rounded.
+const LOG2_E: f64 = 1.4426950408889634;
+/// `ln2` rounded to 42 significant bits: `k·LN2_HI` is exact for `|k| < 2¹¹`.
+const LN2_HI: f64 = 0.6931471805598903;
+/// `ln2 − LN2_HI`, rounded.
+const LN2_LO: f64 = 5.497923018708371e-14;
+/// `P(r) = C[0] + C[1]·r + … + C[10]·r¹⁰`, with `eʳ ≈ 1 + r + r²·P(r)` on `|r| ≤ ln2/2`.
+const C: [f64; 11] = [
+    0.5,
+    0.1666666666666668,
+    0.041666666666666415,
+    0.008333333333318543,
+    0.0013888888889033114,
+    0.00019841269893306225,
+    2.4801587025840157e-05,
+    2.755723748953178e-06,
+    2.755752595618934e-07,
+    2.5111234199214914e-08,
+    2.083853534033606e-09,
+];
+/// `1.5·2⁵²`: adding it to `|t| < 2⁵¹` rounds `t` to an integer `k` and leaves `2⁵¹ + k` in the
+/// significand bits.
+const SHIFT: f64 = 6755399441055744.0;
+/// The kernel's range `|x| < FAST_LIMIT`: `k ∈ [−1021, 1021]`, `2ᵏ` and `eˣ` normal.
+const FAST_LIMIT: f64 = 708.0;
+
+/// What [`exp_kernel`] needs of a number type: `f64` (scalar) or 4 AVX2 lanes. Every
+/// operation rounds once, as IEEE 754 prescribes, so the two give the same bits.
+trait Lanes:
+    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Neg<Output = Self>
+{
+    /// Every lane `v`.
+    fn splat(v: f64) -> Self;
+    /// `self·a + b` with one rounding.
+    fn mul_add(self, a: Self, b: Self) -> Self;
+    /// `2ᵏ` for `shifted = SHIFT + k` (`k ∈ [−1022, 1023]`): `k + 1023` into the exponent field.
+    fn pow2_of_shifted(shifted: Self) -> Self;
+}
+
+impl Lanes for f64 {
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        f64::mul_add(self, a, b)
+    }
+    #[inline(always)]
+    fn pow2_of_shifted(shifted: Self) -> Self {
+        // The low 12 bits of the significand are k mod 2¹² (2⁵¹ is a multiple of 2¹²).
+        f64::from_bits((shifted.to_bits() << 52).wrapping_add(1023 << 52))
+    }
+}
+
+/// `eˣ` split as `(m, shifted)`: `eˣ ≈ m·2ᵏ` with `m ∈ [0.7, 1.42]` and `shifted = SHIFT + k`
+/// (see the module docs for the steps). Valid for `|x| < 2⁵⁰`.
+#[inline(always)]
+fn exp_split<V: Lanes>(x: V) -> (V, V) {
+    let c = V::splat;
+    let shifted = x.mul_add(c(LOG2_E), c(SHIFT));
+    let k = shifted - c(SHIFT);
+    let r_hi = k.mul_add(c(-LN2_HI), x); // exact (module docs)
+    let r = k.mul_add(c(-LN2_LO), r_hi);
+    // The rounding error of r (r_hi − r is exact when |k·LN2_LO| ≪ |r_hi|, and at most a
+    // 2⁻⁸⁰ off otherwise).
+    let r_lo = k.mul_add(c(-LN2_LO), r_hi - r);
+    // eʳ ≈ (1 + r) + r²/2 + r³·(C[1] + C[2]·r + … + C[10]·r⁹) (C[0] = 1/2). The two large
+    // terms are added exactly (as sums of two doubles), the small rest rounded once at the end.
+    let hi = c(1.0) + r;
+    let lo = (c(1.0) - hi) + r; // 1 + r = hi + lo exactly (Fast2Sum, |r| < 1)
+    let r2 = r * r;
+    let r2_err = r.mul_add(r, -r2); // r·r = r2 + r2_err exactly
+    let half_r2 = c(C[0]) * r2; // exact
+    let s = hi + half_r2;
+    let s_lo = (hi - s) + half_r2; // hi + r2/2 = s + s_lo exactly (hi ≥ 0.65 > r2/2)
+    let mut q = c(C[10]);
+    for &ci in C[1..10].iter().rev() {
+        q = q.mul_add(r, c(ci));
+    }
+    // The rest, ≤ 0.008: s_lo + lo + r2_err/2 + r_lo·(1 + r) + r³·q (e^(r + r_lo) ≈ eʳ + r_lo·eʳ).
+    let rest = r_lo.mul_add(r, r_lo) + (s_lo + lo);
+    let rest = r2_err.mul_add(c(C[0]), rest);
+    let rest = (r2 * r).mul_add(q, rest);
+    (s + rest, shifted)
+}
+
+/// `eˣ` for `|x| < FAST_LIMIT` (the kernel shared by the scalar and the AVX2 forms).
+#[inline(always)]
+fn exp_kernel<V: Lanes>(x: V) -> V {
+    let (m, shifted) = exp_split(x);
+    m * V::pow2_of_shifted(shifted)
+}
+
+/// `eˣ`, within 1 ulp of `f64::exp` (see the module docs for the method and the measured
+/// accuracy); the same bits as [`exp_in_place`] on every CPU.
+#[inline]
+pub fn exp(x: f64) -> f64 {
+    if x.abs() < FAST_LIMIT {
+        exp_kernel(x)
+    } else {
+        exp_outside_fast_range(x)
+    }
+}
+
+/// [`exp`] for `|x| ≥ FAST_LIMIT` and NaN: the special values, and the kernel with `2ᵏ`
+/// applied in two steps (exact for normal results, one more rounding for subnormal ones).
+#[cold]
+#[inline(never)]
+fn exp_outside_fast_range(x: f64) -> f64 {
+    if x.is_nan() {
+        return x + x; // quiet NaN
+    }
+    if x > 710.0 {
+        return f64::INFINITY; // e⁷¹⁰ > f64::MAX; also +∞
+    }
+    if x < -746.0 {
+        return 0.0; // e⁻⁷⁴⁶ < 2⁻¹⁰⁷⁵, half the smallest subnormal; also −∞
+    }
+    // 708 ≤ |x| ≤ 746: k ∈ [−1077, 1025]; 2ᵏ = 2^(k ∓ 64)·2^(±64), both normal.
+    let (m, shifted) = exp_split(x);
+    let k = (shifted - SHIFT) as i64;
+    let pow2 = |e: i64| f64::from_bits(((e + 1023) as u64) << 52);
+    let step = if k > 0 { 64 } else { -64 };
+    m * pow2(k - step) * pow2(step)
+}
+
+/// Replaces every element of `v` by its [`exp`] (the same bits): 4 at a time with AVX2 + FMA
+/// when the CPU has them (chosen at run time), one at a time otherwise.
+pub fn exp_in_place(v: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2_fma() {
+        // SAFETY: the CPU has AVX2 and FMA.
+        unsafe { avx2::exp_in_place(v) };
+        return;
+    }
+    for x in v {
+        *x = exp(*x);
+    }
+}
 
 /// Whether the CPU has AVX2 and FMA (cached by the standard library after the first call).
 #[inline]
@@ -51,178 +209,117 @@ pub fn has_avx2_fma() -> bool {
     }
 }
 
-/// The 4-lane AVX2 form of [`exp`]: same operations lane by lane, so the same bits.
+/// The 4-lane AVX2 + FMA form of [`exp_kernel`].
 #[cfg(target_arch = "x86_64")]
-pub(crate) mod avx2 {
+mod avx2 {
     use std::arch::x86_64::*;
+    use std::ops::{Add, Mul, Neg, Sub};
 
-    use dynamics::glibc::{C2, C3, C4, C5, EXP_TAB, INV_LN2_N, NEG_LN2_HI_N, NEG_LN2_LO_N, SHIFT};
+    use super::{FAST_LIMIT, Lanes, exp_kernel, exp_outside_fast_range};
 
-    #[cfg(test)]
-    use super::*;
+    /// Four `f64` lanes. Values exist only inside [`exp_in_place`], which runs only on a CPU
+    /// with AVX2 and FMA: that is what makes the intrinsics in the operations sound.
+    #[derive(Clone, Copy)]
+    struct F64x4(__m256d);
 
-    /// `exp` of each lane of `x` (bit-identical to [`exp`](super::exp)); lanes outside
-    /// `2⁻⁵⁴ ≤ |x| < 512` (or NaN) are recomputed by the scalar [`exp`](super::exp). The
-    /// general form, kept as the reference of [`exp4_neg`] (what the RBF layers use).
-    ///
-    /// # Safety
-    /// The CPU must support AVX2 and FMA.
-    #[cfg(test)]
-    #[inline]
-    #[target_feature(enable = "avx2,fma")]
-    #[allow(unused_unsafe)] // the intrinsics are safe here from Rust 1.87, unsafe before
-    pub(crate) unsafe fn exp4(x: __m256d) -> __m256d {
-        // SAFETY: the caller guarantees AVX2 and FMA; the gathers read EXP_TAB at indices
-        // 2·(ki mod 128) and 2·(ki mod 128) + 1 ≤ 255, in bounds for every lane.
-        unsafe {
-            let ax = _mm256_andnot_pd(_mm256_set1_pd(-0.0), x);
-            let in_range = _mm256_and_pd(
-                _mm256_cmp_pd::<_CMP_GE_OQ>(ax, _mm256_set1_pd(f64::from_bits(0x3c90 << 48))),
-                _mm256_cmp_pd::<_CMP_LT_OQ>(ax, _mm256_set1_pd(512.0)),
-            );
-            let shift = _mm256_set1_pd(SHIFT);
-            let kd = _mm256_fmadd_pd(x, _mm256_set1_pd(INV_LN2_N), shift);
-            let ki = _mm256_castpd_si256(kd);
-            let kd = _mm256_sub_pd(kd, shift);
-            let r = _mm256_fmadd_pd(kd, _mm256_set1_pd(NEG_LN2_HI_N), x);
-            let r = _mm256_fmadd_pd(kd, _mm256_set1_pd(NEG_LN2_LO_N), r);
-            let idx = _mm256_slli_epi64::<1>(_mm256_and_si256(ki, _mm256_set1_epi64x(127)));
-            let top = _mm256_slli_epi64::<45>(ki);
-            let tab = EXP_TAB.as_ptr() as *const f64;
-            let tail = _mm256_i64gather_pd::<8>(tab, idx);
-            let hi = _mm256_i64gather_epi64::<8>(tab.add(1) as *const i64, idx);
-            let scale = _mm256_castsi256_pd(_mm256_add_epi64(hi, top));
-            let r2 = _mm256_mul_pd(r, r);
-            let p45 = _mm256_fmadd_pd(r, _mm256_set1_pd(C5), _mm256_set1_pd(C4));
-            let p23 = _mm256_fmadd_pd(r, _mm256_set1_pd(C3), _mm256_set1_pd(C2));
-            let tmp = _mm256_fmadd_pd(
-                _mm256_mul_pd(r2, r2),
-                p45,
-                _mm256_fmadd_pd(p23, r2, _mm256_add_pd(tail, r)),
-            );
-            let y = _mm256_fmadd_pd(scale, tmp, scale);
-            if _mm256_movemask_pd(in_range) == 0xf {
-                return y;
-            }
-            fix_lanes(x, y, _mm256_movemask_pd(in_range))
+    // SAFETY (every `unsafe` block of these impls): an `F64x4` exists only when the CPU has
+    // AVX2 and FMA (see the type); the operations are always inlined into `exp_in_place`,
+    // which is compiled for them.
+    impl Add for F64x4 {
+        type Output = Self;
+        #[inline(always)]
+        fn add(self, b: Self) -> Self {
+            Self(unsafe { _mm256_add_pd(self.0, b.0) })
+        }
+    }
+    impl Sub for F64x4 {
+        type Output = Self;
+        #[inline(always)]
+        fn sub(self, b: Self) -> Self {
+            Self(unsafe { _mm256_sub_pd(self.0, b.0) })
+        }
+    }
+    impl Mul for F64x4 {
+        type Output = Self;
+        #[inline(always)]
+        fn mul(self, b: Self) -> Self {
+            Self(unsafe { _mm256_mul_pd(self.0, b.0) })
+        }
+    }
+    impl Neg for F64x4 {
+        type Output = Self;
+        #[inline(always)]
+        fn neg(self) -> Self {
+            Self(unsafe { _mm256_xor_pd(self.0, _mm256_set1_pd(-0.0)) })
+        }
+    }
+    impl Lanes for F64x4 {
+        #[inline(always)]
+        fn splat(v: f64) -> Self {
+            Self(unsafe { _mm256_set1_pd(v) })
+        }
+        #[inline(always)]
+        fn mul_add(self, a: Self, b: Self) -> Self {
+            Self(unsafe { _mm256_fmadd_pd(self.0, a.0, b.0) })
+        }
+        #[inline(always)]
+        fn pow2_of_shifted(shifted: Self) -> Self {
+            // As for f64: the low 12 significand bits are k mod 2¹².
+            Self(unsafe {
+                let bits = _mm256_slli_epi64::<52>(_mm256_castpd_si256(shifted.0));
+                _mm256_castsi256_pd(_mm256_add_epi64(bits, _mm256_set1_epi64x(1023 << 52)))
+            })
         }
     }
 
-    /// `2⁻⁵⁴` and `512` as bits: [`exp`](super::exp)'s fast path is `2⁻⁵⁴ ≤ |x| < 512`.
-    const RANGE_LO: u64 = 0x3c90 << 48;
-    const RANGE_HI: u64 = 512f64.to_bits();
-
-    /// The constants of [`exp4_neg`] as whole 4-lane vectors in memory. Read through an opaque
-    /// reference (`std::hint::black_box`), they are operands of the arithmetic itself instead of
-    /// one broadcast instruction per constant and use (what splat constants compile to with
-    /// AVX2 when the 16 vector registers do not hold them all).
-    #[repr(C, align(32))]
-    pub(crate) struct NegExpConsts([[u64; 4]; 11]);
-
-    /// The one [`NegExpConsts`].
-    pub(crate) static NEG_EXP_CONSTS: NegExpConsts = NegExpConsts([
-        [(-INV_LN2_N).to_bits(); 4],
-        [SHIFT.to_bits(); 4],
-        [NEG_LN2_HI_N.to_bits(); 4],
-        [NEG_LN2_LO_N.to_bits(); 4],
-        [C2.to_bits(); 4],
-        [C3.to_bits(); 4],
-        [C4.to_bits(); 4],
-        [C5.to_bits(); 4],
-        [127; 4],
-        // Range test as one signed compare: lo ≤ b < hi (unsigned) ⇔
-        // (b − lo) ⊕ 2⁶³ < (hi − lo) ⊕ 2⁶³ (signed), i.e. b + (2⁶³ − lo) ≤ (hi − lo) ⊕ 2⁶³ − 1.
-        [(1u64 << 63).wrapping_sub(RANGE_LO); 4],
-        [((RANGE_HI - RANGE_LO) ^ (1 << 63)).wrapping_sub(1); 4],
-    ]);
-
-    /// `EXP_TAB`'s `tail` column on its own (`EXP_TAB[2i]`), so that the gather index is
-    /// `ki mod 128` itself (no doubling).
-    static TAIL: [u64; 128] = {
-        let mut t = [0; 128];
-        let mut i = 0;
-        while i < 128 {
-            t[i] = EXP_TAB[2 * i];
-            i += 1;
-        }
-        t
-    };
-
-    /// `EXP_TAB`'s scale-bits column (`EXP_TAB[2i + 1]`).
-    static SCALE_BITS: [u64; 128] = {
-        let mut t = [0; 128];
-        let mut i = 0;
-        while i < 128 {
-            t[i] = EXP_TAB[2 * i + 1];
-            i += 1;
-        }
-        t
-    };
-
-    /// `exp(−y)` of each lane of `y` for `y ≥ +0` or NaN (the RBF layers' `sq/b²`), with
-    /// [`exp4`]'s operations on `x = −y` (so its bits, glibc's bits): the negation is folded
-    /// exactly, `fma(x, a, b) = fma(y, −a, b)` and `fma(k, c, x) = fmsub(k, c, y)` (the same
-    /// exact products and sums, one rounding each). `|x| = y` there, so the fast-path test is on
-    /// `y`'s bits directly (a NaN with the sign bit set fails it too).
-    ///
-    /// Returns the results and, as a second value, all ones in the lanes outside `2⁻⁵⁴ ≤ y < 512`
-    /// or NaN: those result lanes are meaningless and the caller must recompute them with the
-    /// scalar [`exp`](super::exp) of `−y`.
+    /// [`super::exp_in_place`] on AVX2 + FMA: whole blocks of 4, the last `len mod 4` elements
+    /// padded to a block (so every element takes the same operations).
     ///
     /// # Safety
     /// The CPU must support AVX2 and FMA.
-    #[inline]
     #[target_feature(enable = "avx2,fma")]
-    #[allow(unused_unsafe)] // the intrinsics are safe here from Rust 1.87, unsafe before
-    pub(crate) unsafe fn exp4_neg(y: __m256d, k: &NegExpConsts) -> (__m256d, __m256i) {
-        // SAFETY: the caller guarantees AVX2 and FMA; the loads read whole 32-byte-aligned rows
-        // of `k`; the gathers read TAIL and SCALE_BITS at ki mod 128 ≤ 127, in bounds.
-        unsafe {
-            let c = |i: usize| _mm256_load_pd(k.0[i].as_ptr() as *const f64);
-            let ci = |i: usize| _mm256_load_si256(k.0[i].as_ptr() as *const __m256i);
-            let kd = _mm256_fmadd_pd(y, c(0), c(1));
-            let ki = _mm256_castpd_si256(kd);
-            let kd = _mm256_sub_pd(kd, c(1));
-            let r = _mm256_fmsub_pd(kd, c(2), y);
-            let r = _mm256_fmadd_pd(kd, c(3), r);
-            let idx = _mm256_and_si256(ki, ci(8));
-            let top = _mm256_slli_epi64::<45>(ki);
-            let tail = _mm256_i64gather_pd::<8>(TAIL.as_ptr() as *const f64, idx);
-            let hi = _mm256_i64gather_epi64::<8>(SCALE_BITS.as_ptr() as *const i64, idx);
-            let scale = _mm256_castsi256_pd(_mm256_add_epi64(hi, top));
-            let r2 = _mm256_mul_pd(r, r);
-            let p45 = _mm256_fmadd_pd(r, c(7), c(6));
-            let p23 = _mm256_fmadd_pd(r, c(5), c(4));
-            let tmp = _mm256_fmadd_pd(
-                _mm256_mul_pd(r2, r2),
-                p45,
-                _mm256_fmadd_pd(p23, r2, _mm256_add_pd(tail, r)),
-            );
-            let e = _mm256_fmadd_pd(scale, tmp, scale);
-            let out = _mm256_cmpgt_epi64(_mm256_add_epi64(_mm256_castpd_si256(y), ci(9)), ci(10));
-            (e, out)
+    pub(super) unsafe fn exp_in_place(v: &mut [f64]) {
+        let mut blocks = v.chunks_exact_mut(4);
+        for block in &mut blocks {
+            exp4(block.try_into().expect("a block of 4"));
+        }
+        let rest = blocks.into_remainder();
+        if !rest.is_empty() {
+            let mut block = [0.0; 4];
+            block[..rest.len()].copy_from_slice(rest);
+            exp4(&mut block);
+            rest.copy_from_slice(&block[..rest.len()]);
         }
     }
 
-    /// Replaces the lanes of `y` not set in `mask` by the scalar `exp` of the lane of `x`.
-    #[cfg(test)]
+    /// `exp` of 4 elements in place; lanes outside the kernel's range (rare in the RBF layers)
+    /// are recomputed by the scalar special-case path.
+    #[inline(always)]
+    fn exp4(block: &mut [f64; 4]) {
+        let x = *block;
+        // SAFETY: only called from `exp_in_place` (AVX2 and FMA available, compiled for them);
+        // the load reads the 4 elements of `x`, the store writes the 4 of `block`.
+        let in_range = unsafe {
+            let xv = _mm256_loadu_pd(x.as_ptr());
+            _mm256_storeu_pd(block.as_mut_ptr(), exp_kernel(F64x4(xv)).0);
+            let abs = _mm256_andnot_pd(_mm256_set1_pd(-0.0), xv);
+            _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(abs, _mm256_set1_pd(FAST_LIMIT)))
+        };
+        if in_range != 0b1111 {
+            fix_lanes(block, &x, in_range);
+        }
+    }
+
+    /// Sets the lanes of `block` whose bit in `in_range` is clear to the `exp` of their
+    /// argument in `x`, by the scalar special-case path (NaN fails the range test too).
     #[cold]
-    #[target_feature(enable = "avx2,fma")]
-    #[allow(unused_unsafe)]
-    unsafe fn fix_lanes(x: __m256d, y: __m256d, mask: i32) -> __m256d {
-        let (mut xs, mut ys) = ([0.0f64; 4], [0.0f64; 4]);
-        // SAFETY: AVX2 is available (caller); the stores write 4 lanes into 4-element arrays.
-        unsafe {
-            _mm256_storeu_pd(xs.as_mut_ptr(), x);
-            _mm256_storeu_pd(ys.as_mut_ptr(), y);
-        }
-        for l in 0..4 {
-            if mask & (1 << l) == 0 {
-                ys[l] = exp(xs[l]);
+    #[inline(never)]
+    fn fix_lanes(block: &mut [f64; 4], x: &[f64; 4], in_range: i32) {
+        for (lane, (y, &x)) in block.iter_mut().zip(x).enumerate() {
+            if in_range & (1 << lane) == 0 {
+                *y = exp_outside_fast_range(x);
             }
         }
-        // SAFETY: as above; the load reads 4 lanes of a 4-element array.
-        unsafe { _mm256_loadu_pd(ys.as_ptr()) }
     }
 }
 
@@ -230,170 +327,181 @@ pub(crate) mod avx2 {
 mod tests {
     use super::*;
 
-    /// A deterministic xorshift stream.
-    fn xorshift(s: &mut u64) -> u64 {
-        *s ^= *s << 13;
-        *s ^= *s >> 7;
-        *s ^= *s << 17;
-        *s
+    /// The derivation's output (`fmu-controller/tools/derive_exp.py --write`).
+    const DERIVED: &str = include_str!("../tools/exp_constants.txt");
+
+    #[test]
+    fn constants_are_the_derivation() {
+        let mut seen = 0;
+        for line in DERIVED.lines().filter(|l| !l.starts_with('#')) {
+            let mut f = line.split_whitespace();
+            let (name, bits) = (f.next().unwrap(), f.next().unwrap());
+            let bits = u64::from_str_radix(bits.trim_start_matches("0x"), 16).unwrap();
+            let ours = match name {
+                "LOG2_E" => LOG2_E,
+                "LN2_HI" => LN2_HI,
+                "LN2_LO" => LN2_LO,
+                c => C[c.trim_start_matches('C').parse::<usize>().unwrap()],
+            };
+            assert_eq!(ours.to_bits(), bits, "{name}: source {ours:e}, derived");
+            seen += 1;
+        }
+        assert_eq!(seen, 3 + C.len(), "every constant is derived");
+        // What the reduction relies on: 11 trailing zero bits, the split sums to ln2.
+        assert!(LN2_HI.to_bits().trailing_zeros() >= 11);
+        assert_eq!(LN2_HI + LN2_LO, std::f64::consts::LN_2);
+        assert_eq!(LOG2_E, std::f64::consts::LOG2_E);
+        assert_eq!(SHIFT, 1.5 * 2f64.powi(52));
     }
 
-    /// Inputs over the whole range that matters: the RBF arguments (−sq/b², mostly in
-    /// [−60, 0]), every binade from 2⁻⁶⁰ to 2¹¹, the special cases and their edges.
-    fn inputs() -> Vec<f64> {
+    /// The distance in ulps between two results (both finite or equal): for non-negative
+    /// doubles the bit patterns are ordered like the values, across binades.
+    fn ulps(a: f64, b: f64) -> u64 {
+        if a == b || (a.is_nan() && b.is_nan()) {
+            return 0;
+        }
+        assert!(a >= 0.0 && b >= 0.0, "{a:e} vs {b:e}");
+        a.to_bits().abs_diff(b.to_bits())
+    }
+
+    /// A deterministic xorshift stream of uniform numbers in [0, 1).
+    fn uniform(seed: u64) -> impl FnMut() -> f64 {
+        let mut s = seed;
+        move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    /// Special values, the edges of the kernel's range, of overflow, of the subnormal range and
+    /// of underflow (each with its neighbours), and the binade edges 2^e (−60 ≤ e ≤ 9).
+    fn edges() -> Vec<f64> {
         let mut v = vec![
             0.0,
             -0.0,
-            1.0,
-            -1.0,
-            f64::MIN_POSITIVE,
-            -f64::MIN_POSITIVE,
-            5e-324,
-            f64::from_bits(0x3c90 << 48),
-            -f64::from_bits(0x3c90 << 48),
-            f64::from_bits((0x3c90 << 48) - 1),
-            512.0,
-            -512.0,
-            f64::from_bits(512f64.to_bits() - 1),
-            -f64::from_bits(512f64.to_bits() - 1),
-            1024.0,
-            -1024.0,
-            709.782712893384,
-            709.7827128933841,
-            -708.3964185322641,
-            -708.4,
-            -744.4400719213812,
-            -745.1332191019411,
-            -745.1332191019412,
-            -746.0,
             f64::INFINITY,
             f64::NEG_INFINITY,
             f64::NAN,
+            -f64::NAN,
             f64::MAX,
-            -f64::MAX,
+            f64::MIN,
+            f64::MIN_POSITIVE,
+            5e-324,
+            -5e-324,
+            FAST_LIMIT,
+            -FAST_LIMIT,
+            709.782712893384,   // the largest x with a finite eˣ
+            -708.3964185322641, // about ln(f64::MIN_POSITIVE): subnormal below
+            -745.1332191019411, // the smallest x with eˣ > 0
+            -744.4400719213812,
+            710.0,
+            -746.0,
+            0.5 * std::f64::consts::LN_2,
+            -0.5 * std::f64::consts::LN_2,
         ];
-        let mut s = 0x2545_f491_4f6c_dd1d_u64;
-        for _ in 0..300_000 {
-            let u = (xorshift(&mut s) >> 11) as f64 / (1u64 << 53) as f64;
-            v.push(-60.0 * u);
-            v.push(-0.05 * u);
-            let e = (xorshift(&mut s) % 72) as i32 - 60;
-            let sign = if xorshift(&mut s) & 1 == 0 { 1.0 } else { -1.0 };
-            v.push(sign * (1.0 + u) * 2f64.powi(e));
-            v.push(-750.0 * u);
+        for x in v.clone() {
+            if x.is_finite() {
+                v.extend([x.next_up(), x.next_down()]);
+            }
+        }
+        for e in -60..=9 {
+            let p = 2f64.powi(e);
+            v.extend([
+                p,
+                -p,
+                p.next_up(),
+                -p.next_down(),
+                p.next_down(),
+                -p.next_up(),
+            ]);
         }
         v
+    }
+
+    /// Max ulp difference from `f64::exp` and the number of results that differ.
+    fn compare(args: impl IntoIterator<Item = f64>) -> (u64, usize, usize) {
+        let (mut max, mut differ, mut n) = (0, 0, 0);
+        for x in args {
+            let d = ulps(exp(x), x.exp());
+            assert!(d <= 1, "exp({x:e}) = {:e}, platform {:e}", exp(x), x.exp());
+            max = max.max(d);
+            differ += (d != 0) as usize;
+            n += 1;
+        }
+        (max, differ, n)
     }
 
     #[test]
     fn by_hand() {
         assert_eq!(exp(0.0), 1.0);
         assert_eq!(exp(-0.0), 1.0);
-        assert_eq!(exp(f64::NEG_INFINITY), 0.0);
         assert_eq!(exp(f64::INFINITY), f64::INFINITY);
+        assert_eq!(exp(f64::NEG_INFINITY), 0.0);
         assert!(exp(f64::NAN).is_nan());
-        assert_eq!(exp(1000.0), f64::INFINITY);
-        assert_eq!(exp(-1000.0), 0.0);
-        assert!((exp(1.0) - std::f64::consts::E).abs() <= f64::EPSILON * 3.0);
-        assert!((exp(-1.25) - 0.286_504_796_860_190_1).abs() < 1e-16);
-        // Subnormal results and the rounding path of special_case.
-        let tiny = exp(-740.0);
-        assert!(tiny > 0.0 && tiny < f64::MIN_POSITIVE);
-        assert!((tiny / 4.2e-322 - 1.0).abs() < 0.01, "{tiny:e}");
+        assert_eq!(exp(709.782712893384), 1.7976931348622732e308);
+        assert_eq!(exp(709.782712893384f64.next_up()), f64::INFINITY);
+        assert_eq!(exp(-745.1332191019411), 5e-324);
+        assert_eq!(exp((-745.1332191019411f64).next_down()), 0.0);
+        assert_eq!(exp(1.0), std::f64::consts::E);
+        assert_eq!(exp(std::f64::consts::LN_2), 2.0);
+        assert!((exp(-1.25) - 0.286_504_796_860_190_1).abs() <= f64::EPSILON * 0.3);
+        let tiny = exp(-740.0); // 4.2e-322, subnormal
+        assert!(tiny > 0.0 && tiny < f64::MIN_POSITIVE && (tiny / 4.2e-322 - 1.0).abs() < 0.01);
     }
 
-    /// On x86-64 glibc with FMA, `f64::exp` is glibc's `__exp_fma`: the port must agree with
-    /// it bit for bit (elsewhere it is still a < 0.51 ulp `exp`: checked loosely).
+    /// About 200 000 arguments: uniform over [−745, 710], over the RBF range [−60, 0], over
+    /// [−1, 1], each binade of |x| from 2⁻⁶⁰ to 2⁹, and the edges.
     #[test]
-    fn matches_the_platform_exp() {
-        let exact = cfg!(all(
-            target_arch = "x86_64",
-            target_os = "linux",
-            target_env = "gnu"
-        )) && has_avx2_fma();
-        for x in inputs() {
-            let (ours, libm) = (exp(x), x.exp());
-            if exact {
-                assert!(
-                    ours.to_bits() == libm.to_bits() || (ours.is_nan() && libm.is_nan()),
-                    "exp({x:e}) = {ours:e}, libm {libm:e}"
-                );
-            } else if libm.is_finite() && libm > 1e-300 {
-                assert!(
-                    (ours - libm).abs() <= 2.0 * f64::EPSILON * libm,
-                    "exp({x:e})"
-                );
-            }
+    fn accuracy_against_the_platform_exp() {
+        let mut u = uniform(0x2545_f491_4f6c_dd1d);
+        let mut args = edges();
+        for _ in 0..40_000 {
+            args.push(-745.0 + 1455.0 * u());
+            args.push(-60.0 * u());
+            args.push(2.0 * u() - 1.0);
+            args.push(-708.0 - 37.5 * u()); // the subnormal and slow-path range
+            let e = (u() * 70.0) as i32 - 60;
+            args.push((1.0 + u()) * 2f64.powi(e) * if u() < 0.5 { 1.0 } else { -1.0 });
         }
+        let (max, differ, n) = compare(args);
+        eprintln!("{n} arguments: max {max} ulp, {differ} differ");
+        assert!(n >= 200_000);
+        assert!(differ * 100 < n, "{differ} of {n} differ"); // < 1 % (measured 0.17 %)
     }
 
-    /// `exp4_neg(y)` is the scalar `exp(−y)` in every lane it does not flag, and flags exactly
-    /// the lanes outside the fast path `2⁻⁵⁴ ≤ y < 512` (and NaN).
-    #[cfg(target_arch = "x86_64")]
+    /// `cargo test -p fmu-controller --lib --release -- --ignored accuracy_long --nocapture`
     #[test]
-    fn avx2_neg_kernel_equals_scalar() {
-        use std::arch::x86_64::*;
-        if !has_avx2_fma() {
-            return;
-        }
-        let mut v: Vec<f64> = inputs().into_iter().map(f64::abs).collect();
-        v.extend([
-            -f64::NAN,
-            f64::from_bits(0x3c90 << 48),
-            512.0,
-            511.999_999_999_999_9,
-        ]);
-        v.extend([
-            f64::from_bits((0x3c90 << 48) - 1),
-            f64::from_bits(512f64.to_bits() + 1),
-        ]);
-        while !v.len().is_multiple_of(4) {
-            v.push(0.5);
-        }
-        for chunk in v.chunks_exact(4) {
-            let (mut out, mut flags) = ([0.0f64; 4], [0i64; 4]);
-            // SAFETY: AVX2 and FMA are available (checked above); 4-lane loads and stores.
-            unsafe {
-                let (y, f) = avx2::exp4_neg(_mm256_loadu_pd(chunk.as_ptr()), &avx2::NEG_EXP_CONSTS);
-                _mm256_storeu_pd(out.as_mut_ptr(), y);
-                _mm256_storeu_si256(flags.as_mut_ptr() as *mut __m256i, f);
-            }
-            for ((y, e), f) in chunk.iter().zip(out).zip(flags) {
-                let fast = (f64::from_bits(0x3c90 << 48)..512.0).contains(y);
-                assert_eq!(f, if fast { 0 } else { -1 }, "flag of {y:e}");
-                if fast {
-                    let want = exp(-y);
-                    assert_eq!(
-                        e.to_bits(),
-                        want.to_bits(),
-                        "exp4_neg({y:e}) = {e:e}, scalar {want:e}"
+    #[ignore = "long: 10^7 arguments"]
+    fn accuracy_long() {
+        let mut u = uniform(0x9e37_79b9_7f4a_7c15);
+        let (max, differ, n) = compare((0..10_000_000).map(|_| -745.0 + 1455.0 * u()));
+        eprintln!("random over [-745, 710]: {n} arguments, max {max} ulp, {differ} differ");
+        let grid = (0..10_000_000).map(|i| -60.0 * i as f64 / 1e7);
+        let (max, differ, n) = compare(grid);
+        eprintln!("grid over [-60, 0]: {n} arguments, max {max} ulp, {differ} differ");
+    }
+
+    /// The slice form gives the scalar bits in every lane, for every length mod 4, with
+    /// special values in any lane.
+    #[test]
+    fn in_place_equals_scalar() {
+        let mut u = uniform(0x1234_5678_9abc_def1);
+        let mut args = edges();
+        args.extend((0..20_000).map(|_| -750.0 + 1470.0 * u()));
+        args.extend((0..20_000).map(|_| -60.0 * u()));
+        for len in 0..=9 {
+            for start in (0..args.len().saturating_sub(len)).step_by(7) {
+                let mut v = args[start..start + len].to_vec();
+                exp_in_place(&mut v);
+                for (x, y) in args[start..start + len].iter().zip(&v) {
+                    let want = exp(*x);
+                    assert!(
+                        y.to_bits() == want.to_bits() || (y.is_nan() && want.is_nan()),
+                        "len {len}: exp_in_place({x:e}) = {y:e}, exp {want:e}"
                     );
                 }
-            }
-        }
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[test]
-    fn avx2_kernel_equals_scalar() {
-        use std::arch::x86_64::*;
-        if !has_avx2_fma() {
-            return;
-        }
-        let v = inputs();
-        for chunk in v.chunks_exact(4) {
-            let mut out = [0.0f64; 4];
-            // SAFETY: AVX2 and FMA are available (checked above); 4-lane loads and stores.
-            unsafe {
-                let y = avx2::exp4(_mm256_loadu_pd(chunk.as_ptr()));
-                _mm256_storeu_pd(out.as_mut_ptr(), y);
-            }
-            for (x, y) in chunk.iter().zip(out) {
-                let want = exp(*x);
-                assert!(
-                    y.to_bits() == want.to_bits() || (y.is_nan() && want.is_nan()),
-                    "exp4({x:e}) = {y:e}, scalar {want:e}"
-                );
             }
         }
     }
