@@ -41,8 +41,8 @@ fn controller(c: &mut Criterion) {
             learning_controller::rbf::rbf_basis(black_box(&x), &net.actor_centers, 20.0, &mut h)
         })
     });
-    // The same layer through the platform's scalar `exp` (the reference form, same bits on
-    // x86-64 glibc with FMA): what the AVX2 kernel and the exp port save.
+    // The same layer through the platform's scalar `exp` (the reference form, within 1 ulp):
+    // what the crate's own vectorised `exp` saves.
     c.bench_function("RBF basis, 64 actor nodes (platform exp, reference)", |b| {
         b.iter(|| {
             learning_controller::rbf::rbf_basis_libm(

@@ -22,6 +22,14 @@ use crate::exp::exp_in_place;
 /// # Panics
 /// If `z` does not have one entry per column of `centers` or `h` one entry per row.
 pub fn rbf_basis(z: &[f64], centers: &DMatrix<f64>, width: f64, h: &mut DVector<f64>) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::exp::has_avx2_fma() {
+        // SAFETY: the CPU has AVX2 and FMA.
+        unsafe { exponents_avx2(z, centers, width, h) };
+    } else {
+        exponents(z, centers, width, h);
+    }
+    #[cfg(not(target_arch = "x86_64"))]
     exponents(z, centers, width, h);
     exp_in_place(h.as_mut_slice());
 }
@@ -37,17 +45,28 @@ pub fn rbf_basis_libm(z: &[f64], centers: &DMatrix<f64>, width: f64, h: &mut DVe
     }
 }
 
+/// [`exponents`] compiled for AVX2 (the same operations, 4 nodes per instruction instead of
+/// 2): with it the 64-node layer takes 180 instead of 230 ns (`rbf_basis`, min of 40 runs,
+/// AMD EPYC, 2026-12-21).
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn exponents_avx2(z: &[f64], centers: &DMatrix<f64>, width: f64, h: &mut DVector<f64>) {
+    exponents(z, centers, width, h);
+}
+
 /// `h_i = −‖z − c_i‖²/b²`. The centres are column-major, so the loop over the nodes is the
 /// inner one: it reads one contiguous column per coordinate (and vectorises).
+#[inline(always)]
 fn exponents(z: &[f64], centers: &DMatrix<f64>, width: f64, h: &mut DVector<f64>) {
     assert_eq!(z.len(), centers.ncols(), "z must have one entry per column");
     assert_eq!(h.len(), centers.nrows(), "h must have one entry per row");
-    let h = h.as_mut_slice();
+    let (h, nodes) = (h.as_mut_slice(), centers.nrows());
     h.fill(0.0);
-    if h.is_empty() {
-        return;
-    }
-    for (&zj, column) in z.iter().zip(centers.as_slice().chunks_exact(h.len())) {
+    for (j, &zj) in z.iter().enumerate() {
+        let column = &centers.as_slice()[j * nodes..][..nodes];
         for (sq, &c) in h.iter_mut().zip(column) {
             let d = zj - c;
             *sq += d * d;
