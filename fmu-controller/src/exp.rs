@@ -122,8 +122,8 @@ fn exp_split<V: Lanes>(x: V) -> (V, V) {
     let k = shifted - c(SHIFT);
     let r_hi = k.mul_add(c(-LN2_HI), x); // exact (module docs)
     let r = k.mul_add(c(-LN2_LO), r_hi);
-    // The rounding error of r (r_hi − r is exact when |k·LN2_LO| ≪ |r_hi|, and at most a
-    // 2⁻⁸⁰ off otherwise).
+    // The rounding error of r: r_hi − r is exact when r_hi and r are within a factor 2
+    // (Sterbenz), and off by at most 2⁻⁸⁷ otherwise (|r_hi − r| ≤ |k·LN2_LO| + 2⁻⁵⁵ < 2⁻³⁴).
     let r_lo = k.mul_add(c(-LN2_LO), r_hi - r);
     // eʳ ≈ (1 + r) + r²/2 + r³·(C[1] + C[2]·r + … + C[10]·r⁹) (C[0] = 1/2). The two large
     // terms are added exactly (as sums of two doubles), the small rest rounded once at the end.
