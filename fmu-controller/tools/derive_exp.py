@@ -22,8 +22,8 @@ with `float(str)`, which rounds correctly):
   exchange algorithm on the weighted problem "approximate (e^r − 1 − r)/r² by a polynomial of
   degree D with weight r²/e^r" (the weight vanishes only at r = 0, where the error does too, so
   the alternation theorem applies on the reference points, which stay away from 0).
-  C0 is fixed at 1/2 (what the free fit rounds to) and the others refitted, then rounded to
-  doubles; the error of the rounded polynomial is measured on a dense grid (printed as
+  C0 is fixed at 1/2 (what the free fit rounds to, and what the kernel needs exactly) and the
+  others refitted, then rounded to doubles; the error of the rounded polynomial is measured on a dense grid (printed as
   `# max relative error`).
 """
 
@@ -194,10 +194,10 @@ def derive():
     lines.append(("LOG2_E", log2e))
     lines.append(("LN2_HI", ln2_hi_f))
     lines.append(("LN2_LO", ln2_lo_f))
-    # The unconstrained fit has C0 = 1/2 − tiny, which rounds to 1/2: fix C0 = 1/2 and refit
-    # the others to it (rounding C0 after the fact would cost 4 bits); the others are then
-    # rounded to nearest (refitting further would have to cancel a rounding error δ·r³ with
-    # r⁴·q(r), which the alternation method cannot do near r = 0).
+    # The kernel needs C0 = 1/2 exactly (it adds r²/2 without rounding error). The free fit has
+    # C0 = 1/2 − tiny: fix C0 = 1/2 and refit the others to it, then round them to nearest.
+    # (The rounding of C1 then dominates the error: 2^-60; refitting C2… to a rounded C1 would
+    # have to cancel δ·r³ with r⁴·q(r), which the alternation method cannot do near r = 0.)
     c, _, pts = remez(DEGREE, HALF_WIDTH)
     assert to_double(c[0]) == 0.5
     c, level, _ = remez(DEGREE, HALF_WIDTH, fixed=[D("0.5")], start=pts)
