@@ -260,14 +260,35 @@ fn rms_norm<const D: usize>(x: &[f64; D]) -> f64 {
     (x.iter().map(|v| v * v).sum::<f64>() / D as f64).sqrt()
 }
 
-/// `y + h·Σ_j coef_j·K_j`.
-fn combine<const D: usize>(y: &[f64; D], k: &[[f64; D]], coef: &[f64], h: f64) -> [f64; D] {
+/// `y + h·Σ_j coef_j·K_j` over the first `S` stages. `S` a constant, so the sum unrolls
+/// (with the stage count known only at run time it cost about 600 instructions a 1 ms
+/// helicopter step, 15 % of the plant's integration).
+fn combine<const D: usize, const S: usize>(
+    y: &[f64; D],
+    k: &[[f64; D]; N_STAGES + 1],
+    coef: &[f64; S],
+    h: f64,
+) -> [f64; D] {
     let mut out = *y;
     for (i, o) in out.iter_mut().enumerate() {
-        let dy: f64 = k.iter().zip(coef).map(|(kj, c)| kj[i] * c).sum();
+        let mut dy = 0.0;
+        for j in 0..S {
+            dy += k[j][i] * coef[j];
+        }
         *o += dy * h;
     }
     out
+}
+
+/// Row `S` of `A`: its first `S` entries.
+const fn a_row<const S: usize>() -> [f64; S] {
+    let mut row = [0.0; S];
+    let mut j = 0;
+    while j < S {
+        row[j] = A[S][j];
+        j += 1;
+    }
+    row
 }
 
 impl<const D: usize> DormandPrince<D> {
@@ -394,15 +415,19 @@ impl<const D: usize> DormandPrince<D> {
                     return non_finite(t_new, "error estimate");
                 }
                 if norm < 1.0 {
-                    let mut factor = if norm == 0.0 {
-                        MAX_FACTOR
-                    } else {
-                        MAX_FACTOR.min(SAFETY * norm.powf(ERROR_EXPONENT))
-                    };
-                    if rejected {
-                        factor = factor.min(1.0);
+                    // The grown step matters only if another step follows: skipping the `powf`
+                    // at the end of the call saves about 250 instructions a 1 ms step.
+                    if t_new < t_end {
+                        let mut factor = if norm == 0.0 {
+                            MAX_FACTOR
+                        } else {
+                            MAX_FACTOR.min(SAFETY * norm.powf(ERROR_EXPONENT))
+                        };
+                        if rejected {
+                            factor = factor.min(1.0);
+                        }
+                        h_abs = h_try * factor;
                     }
-                    h_abs = h_try * factor;
                     stats.internal_steps += 1;
                     t = t_new;
                     yc = y_new;
@@ -429,12 +454,14 @@ impl<const D: usize> DormandPrince<D> {
         f0: &[f64; D],
         h: f64,
     ) -> [f64; D] {
-        self.k[0] = *f0;
-        for s in 1..N_STAGES {
-            let ys = combine(y, &self.k[..s], &A[s][..s], h);
-            self.k[s] = f(t + C[s] * h, &ys);
-        }
-        let y_new = combine(y, &self.k[..N_STAGES], &B, h);
+        let k = &mut self.k;
+        k[0] = *f0;
+        k[1] = f(t + C[1] * h, &combine(y, k, &a_row::<1>(), h));
+        k[2] = f(t + C[2] * h, &combine(y, k, &a_row::<2>(), h));
+        k[3] = f(t + C[3] * h, &combine(y, k, &a_row::<3>(), h));
+        k[4] = f(t + C[4] * h, &combine(y, k, &a_row::<4>(), h));
+        k[5] = f(t + C[5] * h, &combine(y, k, &a_row::<5>(), h));
+        let y_new = combine(y, k, &B, h);
         self.k[N_STAGES] = f(t + h, &y_new);
         y_new
     }
@@ -471,12 +498,22 @@ fn initial_step<const D: usize>(
     }
     let diff: [f64; D] = std::array::from_fn(|i| f1[i] - f0[i]);
     let d2 = weighted(&diff) / h0;
+    let bound = (100.0 * h0).min(interval).min(max_step);
     let h1 = if d1 <= 1e-15 && d2 <= 1e-15 {
         1e-6_f64.max(h0 * 1e-3)
     } else {
-        (0.01 / d1.max(d2)).powf(1.0 / 5.0)
+        let q = 0.01 / d1.max(d2);
+        // h1 = q^(1/5) only matters when it is below the other bounds. When q exceeds their
+        // fifth power by 0.1 % (far more than the rounding of `powf` and of bound⁵), h1 is above
+        // them and the `powf` can be skipped: the usual case for a 1 ms step (q ≈ 1e-8 against
+        // bound⁵ ≤ 1e-15), about 250 instructions a step.
+        let bound5 = bound * bound * bound * bound * bound;
+        if bound >= 1e-60 && bound.is_finite() && q.is_finite() && q >= 1.001 * bound5 {
+            return Ok(bound);
+        }
+        q.powf(1.0 / 5.0)
     };
-    Ok((100.0 * h0).min(h1).min(interval).min(max_step))
+    Ok(bound.min(h1))
 }
 
 #[cfg(test)]

@@ -4,6 +4,7 @@
 use nalgebra::{DMatrix, DVector};
 
 /// Critic gate of the actor's learning rate: `g(φ) = 1 + κ·tanh(−φ)`.
+#[inline(always)]
 pub fn actor_gate(phi: f64, kappa: f64) -> f64 {
     1.0 + kappa * (-phi).tanh()
 }
@@ -16,6 +17,7 @@ pub fn actor_gate(phi: f64, kappa: f64) -> f64 {
 ///
 /// `qe` is the diagonal of `Qe`.
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 pub fn actor_update(
     wa: &DMatrix<f64>,
     ha: &DVector<f64>,
@@ -36,12 +38,15 @@ pub fn actor_update(
     );
     let la_gate = la * actor_gate(phi, kappa);
     let na = wa.nrows();
-    // Column-major: column j holds the weights of output j.
+    let ha = &ha.as_slice()[..na];
+    // Column-major: column j holds the weights of output j. On slices, so the inner loop has no
+    // bounds checks and vectorises (through nalgebra's iterators it cost about 3 800
+    // instructions a step of the helicopter's 64 × 2 weights, on slices about 400).
     let old = wa.as_slice().chunks_exact(na);
     let new = wa_new.as_mut_slice().chunks_exact_mut(na);
     for (j, (col_old, col_new)) in old.zip(new).enumerate() {
         let grad = 2.0 * (qe[j] * e[j]);
-        for ((w_new, &w), &hai) in col_new.iter_mut().zip(col_old).zip(ha.iter()) {
+        for ((w_new, &w), &hai) in col_new.iter_mut().zip(col_old).zip(ha) {
             let dw = la_gate * (hai * grad) - sigma * w;
             *w_new = (w + dw * h).clamp(-wa_max, wa_max);
         }
@@ -49,9 +54,13 @@ pub fn actor_update(
 }
 
 /// Compensation `f̂ = clip(Waᵀ·Ha, ±fhat_max)` written into `fhat` (length `n`).
+#[inline(always)]
 pub fn compensation(wa: &DMatrix<f64>, ha: &DVector<f64>, fhat_max: f64, fhat: &mut DVector<f64>) {
-    for (f, column) in fhat.iter_mut().zip(wa.column_iter()) {
-        *f = column.dot(ha).clamp(-fhat_max, fhat_max);
+    let ha = ha.as_slice();
+    let columns = wa.as_slice().chunks_exact(wa.nrows().max(1));
+    for (f, column) in fhat.iter_mut().zip(columns) {
+        let sum: f64 = column.iter().zip(ha).map(|(w, h)| w * h).sum();
+        *f = sum.clamp(-fhat_max, fhat_max);
     }
 }
 

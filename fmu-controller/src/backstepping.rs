@@ -13,6 +13,7 @@ use nalgebra::DVector;
 /// ```
 ///
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 pub fn backstepping(
     x1: &[f64],
     x2: &[f64],

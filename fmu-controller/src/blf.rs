@@ -30,6 +30,7 @@ pub const BLF_CLIP: f64 = 0.999;
 ///
 /// The clip keeps the term finite at and beyond the barrier (only for this term: the tracking
 /// error itself is not clipped).
+#[inline(always)]
 pub fn blf_term(z1: &DVector<f64>, kb: &DVector<f64>, blf: &mut DVector<f64>) {
     for ((b, &z1), &k) in blf.iter_mut().zip(z1.iter()).zip(kb.iter()) {
         let z = z1.clamp(-BLF_CLIP * k, BLF_CLIP * k);
@@ -43,31 +44,38 @@ pub fn blf_term(z1: &DVector<f64>, kb: &DVector<f64>, blf: &mut DVector<f64>) {
 /// # Errors
 /// A pivot `a_jj − Σ_k L_jk²` that is not positive and finite (`A` is not positive definite), or
 /// a non-finite solution.
+#[inline(always)]
 pub fn cholesky_solve_in_place(
     a: &mut DMatrix<f64>,
     b: &mut DVector<f64>,
 ) -> Result<(), SingularAllocation> {
     let n = a.nrows();
-    debug_assert_eq!(a.ncols(), n);
-    debug_assert_eq!(b.len(), n);
+    assert_eq!(
+        (a.ncols(), b.len()),
+        (n, n),
+        "A must be n×n and b of length n"
+    );
+    // Column-major slices: A_ij at a[j·n + i] (no nalgebra index checks in the loops).
+    let a = a.as_mut_slice();
+    let b = b.as_mut_slice();
     for j in 0..n {
-        let pivot = a[(j, j)] - (0..j).map(|k| a[(j, k)] * a[(j, k)]).sum::<f64>();
+        let pivot = a[j * n + j] - (0..j).map(|k| a[k * n + j] * a[k * n + j]).sum::<f64>();
         if !(pivot > 0.0 && pivot.is_finite()) {
             return Err(SingularAllocation { column: j, pivot });
         }
         let l_jj = pivot.sqrt();
-        a[(j, j)] = l_jj;
+        a[j * n + j] = l_jj;
         for i in j + 1..n {
-            let s = a[(i, j)] - (0..j).map(|k| a[(i, k)] * a[(j, k)]).sum::<f64>();
-            a[(i, j)] = s / l_jj;
+            let s = a[j * n + i] - (0..j).map(|k| a[k * n + i] * a[k * n + j]).sum::<f64>();
+            a[j * n + i] = s / l_jj;
         }
     }
     // L·y = b, then Lᵀ·x = y.
     for i in 0..n {
-        b[i] = (b[i] - (0..i).map(|k| a[(i, k)] * b[k]).sum::<f64>()) / a[(i, i)];
+        b[i] = (b[i] - (0..i).map(|k| a[k * n + i] * b[k]).sum::<f64>()) / a[i * n + i];
     }
     for i in (0..n).rev() {
-        b[i] = (b[i] - (i + 1..n).map(|k| a[(k, i)] * b[k]).sum::<f64>()) / a[(i, i)];
+        b[i] = (b[i] - (i + 1..n).map(|k| a[i * n + k] * b[k]).sum::<f64>()) / a[i * n + i];
     }
     match b.iter().position(|x| !x.is_finite()) {
         Some(column) => Err(SingularAllocation {
@@ -115,6 +123,7 @@ impl BlfControl {
     /// [`cholesky_solve_in_place`]; a singular `Gc` is fine (`P = ω·I` then), a failed solve is
     /// an error, never a NaN.
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     pub fn control(
         &mut self,
         z1: &DVector<f64>,
@@ -129,21 +138,23 @@ impl BlfControl {
         u_max: f64,
         u: &mut DVector<f64>,
     ) -> Result<(), SingularAllocation> {
-        let n = gc.nrows();
+        let (n, m) = gc.shape();
         blf_term(z1, kb, &mut self.blf);
+        // Column-major Gc: G_ik at g[k·n + i].
+        let g = gc.as_slice();
+        let p = self.p.as_mut_slice();
         for i in 0..n {
             for j in 0..n {
-                self.p[(i, j)] = gc.row(i).dot(&gc.row(j));
+                p[j * n + i] = (0..m).map(|k| g[k * n + i] * g[k * n + j]).sum();
             }
-        }
-        for i in 0..n {
-            self.p[(i, i)] += omega;
+            p[i * n + i] += omega;
             self.rhs[i] = -self.blf[i] - k2[i] * z2[i] - (fc[i] + fhat[i]) + alpha_dot[i];
         }
         cholesky_solve_in_place(&mut self.p, &mut self.rhs)?;
-        u.gemv_tr(1.0, gc, &self.rhs, 0.0);
-        for uj in u.iter_mut() {
-            *uj = uj.max(-u_max).min(u_max);
+        let rhs = self.rhs.as_slice();
+        for (k, uk) in u.as_mut_slice().iter_mut().enumerate() {
+            let v: f64 = (0..n).map(|i| g[k * n + i] * rhs[i]).sum();
+            *uk = v.max(-u_max).min(u_max);
         }
         Ok(())
     }

@@ -451,13 +451,47 @@ impl<M: ControlAffine> LearningController<M> {
     ) -> Result<&Outputs, ControllerError> {
         self.tentative_valid = false;
         self.check_inputs(t, x, xd, dxd, ddxd)?;
-        self.sample(t, h, x, xd, dxd, ddxd)?;
+        #[cfg(target_arch = "x86_64")]
+        let sampled = if crate::exp::has_avx2_fma() {
+            // SAFETY: the CPU has AVX2 and FMA.
+            unsafe { self.sample_avx2(t, h, x, xd, dxd, ddxd) }
+        } else {
+            self.sample(t, h, x, xd, dxd, ddxd)
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let sampled = self.sample(t, h, x, xd, dxd, ddxd);
+        sampled?;
         self.tentative_valid = true;
         Ok(&self.tentative.outputs)
     }
 
+    /// [`sample`](Self::sample) compiled for AVX2 + FMA, so that the loops over the weights run
+    /// four lanes wide. Rust never fuses `a·b + c` on its own and keeps the order of sums, so
+    /// this is the same arithmetic, bit for bit, as the baseline build. Measured (callgrind,
+    /// the helicopter's closed loop): about 8 400 → 5 000 instructions a controller step, 30 %
+    /// of the in-process loop.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn sample_avx2(
+        &mut self,
+        t: f64,
+        h: f64,
+        x: &[f64],
+        xd: &[f64],
+        dxd: &[f64],
+        ddxd: &[f64],
+    ) -> Result<(), ControllerError> {
+        self.sample(t, h, x, xd, dxd, ddxd)
+    }
+
     /// Steps 1–3 of [`compute`](Self::compute) into the tentative state, inputs already
-    /// checked.
+    /// checked. Always inlined, so that [`sample_avx2`](Self::sample_avx2) compiles it (and the
+    /// building blocks it calls, also always inlined) for AVX2.
+    #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn sample(
         &mut self,
@@ -490,10 +524,16 @@ impl<M: ControlAffine> LearningController<M> {
                 return Err(ControllerError::NonPositiveStep { t, t_prev: c.t, h });
             }
             // e = (x2_k − x2_{k−1})/h − Fc(X_{k−1}) − Gc(X_{k−1})·u_{k−1} − f̂_{k−1}
-            for i in 0..n {
-                let gu: f64 = (0..self.m).map(|j| c.gc[(i, j)] * c.outputs.u[j]).sum();
+            // Column-major Gc: G_ij at gc[j·n + i].
+            let (gc, u_prev) = (c.gc.as_slice(), c.outputs.u.as_slice());
+            for (i, ei) in sc.e.as_mut_slice().iter_mut().enumerate() {
+                let gu: f64 = u_prev
+                    .iter()
+                    .enumerate()
+                    .map(|(j, uj)| gc[j * n + i] * uj)
+                    .sum();
                 let x2_dot_measured = (x[n + i] - c.x[n + i]) / h;
-                sc.e[i] = x2_dot_measured - c.fc[i] - gu - c.outputs.fhat[i];
+                *ei = x2_dot_measured - c.fc[i] - gu - c.outputs.fhat[i];
             }
             s.outputs.residual_norm = sc.e.norm();
             // Critic: Hn = Hc(X_k) goes straight into the new state's Hp.
@@ -654,8 +694,10 @@ impl<M: ControlAffine> LearningController<M> {
 }
 
 /// Whether a tentative result is usable: outputs, `Ĵ`, `φ`, `‖e‖` and the weights finite.
+#[inline(always)]
 fn result_is_finite(s: &ControllerState) -> bool {
-    let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+    // Without early exit, so the test over the weights vectorises.
+    let finite = |v: &[f64]| v.iter().fold(true, |ok, x| ok & x.is_finite());
     let o = &s.outputs;
     finite(o.u.as_slice())
         && finite(o.fhat.as_slice())

@@ -16,6 +16,7 @@ pub struct CriticStep {
 }
 
 /// Instantaneous residual cost `I = eᵀ·Qe·e` with diagonal `Qe` (`qe` its diagonal).
+#[inline(always)]
 pub fn residual_cost(e: &DVector<f64>, qe: &DVector<f64>) -> f64 {
     e.iter().zip(qe.iter()).map(|(ei, qi)| ei * qi * ei).sum()
 }
@@ -31,6 +32,7 @@ pub fn residual_cost(e: &DVector<f64>, qe: &DVector<f64>) -> f64 {
 /// weights do not move then), `hn` the features of the new sample, `cost` = `I` =
 /// [`residual_cost`].
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 pub fn critic_update(
     wc: &DVector<f64>,
     hp: &DVector<f64>,
@@ -42,11 +44,14 @@ pub fn critic_update(
     wc_max: f64,
     wc_new: &mut DVector<f64>,
 ) -> CriticStep {
-    let j = wc.dot(hp);
-    let jn = wc.dot(hn);
+    // On slices: through nalgebra's iterators the update loop does not vectorise.
+    let (wc, hp, hn) = (wc.as_slice(), hp.as_slice(), hn.as_slice());
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+    let j = dot(wc, hp);
+    let jn = dot(wc, hn);
     let phi = cost * h + gamma * (jn - j);
-    let step = lc * phi / (1.0 + hp.norm_squared()) * h;
-    for ((w_new, &w), &hpi) in wc_new.iter_mut().zip(wc.iter()).zip(hp.iter()) {
+    let step = lc * phi / (1.0 + dot(hp, hp)) * h;
+    for ((w_new, &w), &hpi) in wc_new.as_mut_slice().iter_mut().zip(wc).zip(hp) {
         *w_new = (w + step * hpi).clamp(-wc_max, wc_max);
     }
     CriticStep {

@@ -72,9 +72,11 @@ fn exponents(z: &[f64], centers: &DMatrix<f64>, width: f64, h: &mut DVector<f64>
             *sq += d * d;
         }
     }
-    let b2 = width * width;
+    // One multiplication by −1/b² instead of a division per node (a vector division costs about
+    // ten times a multiplication); the result differs from `−sq/b²` by at most an ulp.
+    let scale = -1.0 / (width * width);
     for sq in h.iter_mut() {
-        *sq = -*sq / b2;
+        *sq *= scale;
     }
 }
 

@@ -5,7 +5,7 @@
 
 use fmi2::model_description::{BaseType, Causality};
 
-use super::exchange::{Batches, Buffers, Exchange, Recorder, Stage};
+use super::exchange::{Batches, Buffers, Exchange, Recorder, Source, Stage};
 use super::run::Master;
 use super::schedule::topological_stages;
 use super::{Algorithm, Connection, MasterError, VarRef};
@@ -242,9 +242,16 @@ impl SystemBuilder {
             Err(cycle) => return Err(MasterError::AlgebraicLoop { cycle }),
         };
         let mut buffers = Buffers::default();
-        let stages = order.iter().map(|s| self.stage(s, &mut buffers)).collect();
-        let jacobi = (algorithm == Algorithm::Jacobi).then(|| self.stage(&all, &mut buffers));
-        let recorder = self.recorder(&recorded);
+        let mut read = Vec::new();
+        let stages: Vec<Stage> = order
+            .iter()
+            .map(|s| self.stage(s, &mut buffers, &mut read))
+            .collect();
+        let jacobi = (algorithm == Algorithm::Jacobi).then(|| {
+            read.clear();
+            self.stage(&all, &mut buffers, &mut read)
+        });
+        let recorder = self.recorder(&recorded, &read);
         let columns = recorded
             .iter()
             .map(|&r| Column {
@@ -300,7 +307,13 @@ impl SystemBuilder {
 
     /// The stage of connections `conns`: one get per component and type of the outputs read
     /// (each read once), one set per component and type of the inputs, the copies between.
-    fn stage(&self, conns: &[usize], buffers: &mut Buffers) -> Stage {
+    /// Appends each output read, with its slot in `buffers`, to `exchanged`.
+    fn stage(
+        &self,
+        conns: &[usize],
+        buffers: &mut Buffers,
+        exchanged: &mut Vec<(VarRef, usize)>,
+    ) -> Stage {
         let (mut gets, mut sets) = (Batches::default(), Batches::default());
         let mut read: Vec<(VarRef, (usize, usize))> = Vec::new();
         let mut pairs = Vec::new();
@@ -322,6 +335,7 @@ impl SystemBuilder {
         }
         gets.finish(buffers);
         sets.finish(buffers);
+        exchanged.extend(read.iter().map(|&(r, g)| (r, gets.slot(g).1)));
         let copies = pairs
             .into_iter()
             .map(|(g, s)| {
@@ -332,23 +346,42 @@ impl SystemBuilder {
         Stage { gets, copies, sets }
     }
 
-    /// The recorder of `recorded`: one get per component and type, a row in their order.
-    fn recorder(&self, recorded: &[VarRef]) -> Recorder {
+    /// The recorder of `recorded`: an output the exchange reads (`exchanged`: variable and slot in
+    /// the exchange's buffers) is taken from there, the others are read by one get per
+    /// component and type; a row in their order.
+    ///
+    /// An exchanged output is final for the communication point: the stages set every input it
+    /// depends on before they read it, and none after (Jacobi records before any set). Reading
+    /// it again costs a call into the FMU per component and row: for the helicopter's plant
+    /// 6947 → 6562 instructions a step with every row kept in memory (callgrind), 6% of the run.
+    fn recorder(&self, recorded: &[VarRef], exchanged: &[(VarRef, usize)]) -> Recorder {
         let mut gets = Batches::default();
         let at: Vec<_> = recorded
             .iter()
-            .map(|&r| {
-                gets.add(
+            .map(|&r| match exchanged.iter().find(|(x, _)| *x == r) {
+                Some(&(_, slot)) => Err(slot),
+                None => Ok(gets.add(
                     r.component,
                     self.var(r).base_type,
                     self.var(r).value_reference,
-                )
+                )),
             })
             .collect();
         let mut buffers = Buffers::default();
         gets.finish(&mut buffers);
+        let columns = at
+            .into_iter()
+            .zip(recorded)
+            .map(|(a, &r)| match a {
+                Ok(a) => {
+                    let (ty, i) = gets.slot(a);
+                    Source::Recorder(ty, i)
+                }
+                Err(slot) => Source::Exchange(self.var(r).base_type, slot),
+            })
+            .collect();
         Recorder {
-            columns: at.into_iter().map(|a| gets.slot(a)).collect(),
+            columns,
             gets,
             buffers,
             row: vec![0.0; recorded.len()],

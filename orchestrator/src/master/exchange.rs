@@ -183,14 +183,24 @@ impl Stage {
     }
 }
 
-/// The recorded variables: read at the record point (one batched get per component and type)
-/// into their own buffers, then laid out as a row in column order.
+/// Where a recorded value is: its type and index in the exchange's buffers, or in the recorder's.
+#[derive(Debug, Clone, Copy)]
+pub(super) enum Source {
+    /// An output the exchange read at this communication point.
+    Exchange(BaseType, usize),
+    /// Read by the recorder's own gets.
+    Recorder(BaseType, usize),
+}
+
+/// The recorded variables: the outputs the exchange read are taken from its buffers, the others
+/// read at the record point (one batched get per component and type) into the recorder's own;
+/// then laid out as a row in column order.
 #[derive(Debug)]
 pub(super) struct Recorder {
     pub(super) gets: Batches,
     pub(super) buffers: Buffers,
-    /// Per column: type and index into `buffers`.
-    pub(super) columns: Vec<(BaseType, usize)>,
+    /// Per column, where its value is.
+    pub(super) columns: Vec<Source>,
     pub(super) row: Vec<f64>,
 }
 
@@ -199,13 +209,17 @@ impl Recorder {
     fn record(
         &mut self,
         cs: &mut [Component],
+        exchanged: &Buffers,
         k: u64,
         t: f64,
         observers: &mut [&mut dyn Observer],
     ) -> Result<(), MasterError> {
         self.gets.get_all(cs, &mut self.buffers, t)?;
-        for (value, &(ty, i)) in self.row.iter_mut().zip(&self.columns) {
-            *value = self.buffers.number(ty, i);
+        for (value, column) in self.row.iter_mut().zip(&self.columns) {
+            *value = match *column {
+                Source::Exchange(ty, i) => exchanged.number(ty, i),
+                Source::Recorder(ty, i) => self.buffers.number(ty, i),
+            };
         }
         for o in observers.iter_mut() {
             if o.wants(k) {
@@ -255,13 +269,13 @@ impl Exchange {
                     stage.set(cs, &self.buffers, t)?;
                 }
                 if recording {
-                    self.recorder.record(cs, k, t, observers)?;
+                    self.recorder.record(cs, &self.buffers, k, t, observers)?;
                 }
             }
             Some(all) => {
                 all.get(cs, &mut self.buffers, t)?;
                 if recording {
-                    self.recorder.record(cs, k, t, observers)?;
+                    self.recorder.record(cs, &self.buffers, k, t, observers)?;
                 }
                 all.set(cs, &self.buffers, t)?;
             }
