@@ -59,8 +59,7 @@ pub fn compensation(wa: &DMatrix<f64>, ha: &DVector<f64>, fhat_max: f64, fhat: &
     let ha = ha.as_slice();
     let columns = wa.as_slice().chunks_exact(wa.nrows().max(1));
     for (f, column) in fhat.iter_mut().zip(columns) {
-        let sum: f64 = column.iter().zip(ha).map(|(w, h)| w * h).sum();
-        *f = sum.clamp(-fhat_max, fhat_max);
+        *f = crate::critic::dot(column, ha).clamp(-fhat_max, fhat_max);
     }
 }
 
