@@ -429,12 +429,6 @@ mod tests {
         assert!(close(d[2], -3.724943793, 1e-9), "{}", d[2]);
     }
 
-    /// `integrate`'s hoisted right-hand side is `derivative` bit for bit, and so is the
-    /// integration (nominal and Quanser parameters, with and without disturbance).
-    /// `integrate` with the memo (one integrator for the whole run, as in a control loop) gives
-    /// the same bits and counts as a fresh integrator for every call, and as the path compiled
-    /// without FMA; also when the state is set from outside, the parameters change, or a call
-    /// fails.
     #[test]
     fn gravity_torque_vanishes_at_vertical_pitch() {
         let heli = Helicopter::default();
@@ -488,11 +482,6 @@ mod tests {
         assert!(serde_json::from_str::<HelicopterParams>(r#"{"mass": 1.0}"#).is_err());
     }
 
-    /// The squares that the narrower 0.02-ulp band returns as `x * x` without `pow`: those
-    /// 0.02–0.05 ulp from a midpoint, where `pow` must agree with `x * x` (checked against the
-    /// platform's `pow`, glibc on Linux).
-    /// The fast test of `square_as_pow` gives the general test's answer: the constants, and
-    /// both on random squares across the fast range and its edges, near the 0.48-ulp limit.
     /// The combined evaluation gives the bits of `drift` and `input_matrix` called separately.
     #[test]
     fn combined_drift_and_input_matrix_equal_separate_calls() {

@@ -74,8 +74,6 @@ mod tests {
         assert!(actor_gate(-1e9, 1.0) == 2.0);
     }
 
-    /// The ported `tanh` keeps the gate the platform's bits (`dynamics::glibc` tests `tanh`
-    /// itself on millions of arguments).
     #[test]
     fn one_update_by_hand() {
         // Na = 2, n = 2; Wa = [[1, 0], [0, -1]], Ha = [0.5, 1], e = [0.1, -0.2], Qe = I,
@@ -124,9 +122,6 @@ mod tests {
         assert_eq!(wa_new[(1, 1)], -0.99);
     }
 
-    /// The fused AVX2 pass gives the bits of `actor_update_gated` and of `gemv_column` on the
-    /// new weights, and reports NaN exactly when a new weight is NaN.
-    #[cfg(target_arch = "x86_64")]
     #[test]
     fn compensation_is_clipped_product() {
         let wa = DMatrix::from_row_slice(3, 2, &[1.0, 10.0, 2.0, 20.0, 3.0, 30.0]);

@@ -264,8 +264,6 @@ mod tests {
         assert_eq!(u.as_slice(), &[0.0, 0.0]);
     }
 
-    /// The 2×2 path equals the general one bit for bit: voltages, errors and workspace, over
-    /// random well- and ill-conditioned allocations (both pivot orders, zero and tiny pivots).
     #[test]
     fn control_law_by_hand_with_clipping() {
         // Gc = I, ω = 1: P = 2·I, u = rhs/2. z1 = [0.25, 0] → blf = [4/3, 0];

@@ -1059,8 +1059,6 @@ mod tests {
         ));
     }
 
-    /// The AVX2 + FMA path and the baseline path give the same bits (outputs and state), for
-    /// the helicopter's sizes (Nc = 32, Na = 64, n = m = 2) and odd ones.
     #[test]
     fn network_must_fit_the_configuration() {
         let cfg = config(2, 5, 7);

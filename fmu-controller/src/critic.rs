@@ -100,9 +100,6 @@ mod tests {
         assert_eq!(dot(&x, &[1.0; 10]), 1023.0);
     }
 
-    /// The AVX2 form gives [`dot_blas`]'s bits, for lengths with and without whole blocks.
-    #[cfg(target_arch = "x86_64")]
-    /// The NaN flag of `critic_update_on` is set exactly when a new weight is NaN.
     #[test]
     fn cost_is_weighted_square() {
         let e = DVector::from_vec(vec![0.5, -2.0]);
