@@ -198,12 +198,20 @@ fn python_wall(python: &Path, script: &Path, stop_time: f64) -> Result<Option<f6
 }
 
 /// The speed targets of docs/design.md §10, each as one line: measured ratio, target, met or not.
+/// The in-process floor's µs per step the design's targets refer to (docs/design.md §10).
+const FLOOR_BEFORE_US: f64 = 0.83;
+
+/// The speed-up over the original notebook an earlier version of the design asked for; kept as a
+/// reference line (docs/design.md §10 no longer sets it).
+const NOTEBOOK_SPEED_UP: f64 = 400.0;
+
 fn targets(b1: &[Sample]) -> Vec<String> {
     let find = |prefix: &str| b1.iter().find(|s| s.name.starts_with(prefix));
     let Some(orchestrated) = find("orchestrator, both") else {
         return Vec::new();
     };
     let mut lines = Vec::new();
+    let mut floor_line = None;
     let mut line = |what: &str, ratio: f64, target: f64, faster: bool| {
         let met = if faster {
             ratio >= target
@@ -217,15 +225,25 @@ fn targets(b1: &[Sample]) -> Vec<String> {
         ));
     };
     if let Some(floor) = find("in-process floor") {
-        line("time / floor", ratio(orchestrated, floor), 1.2, false);
+        line("time / floor", ratio(orchestrated, floor), 1.3, false);
         if let Some(silent) = find("orchestrator, no per-step") {
             line(
                 "(no per-step output) time / floor",
                 ratio(silent, floor),
-                1.2,
+                1.3,
                 false,
             );
         }
+        // docs/design.md §10: the floor within 1.15× of the 0.83 µs a step measured when the
+        // glibc-derived kernels were removed.
+        let us = median(&floor.walls) / floor.steps as f64 * 1e6;
+        let met = us <= 1.15 * FLOOR_BEFORE_US;
+        floor_line = Some(format!(
+            "target: in-process floor {us:.3} µs/step = {:.2}× the {FLOOR_BEFORE_US} µs before \
+             (docs/design.md §10: ≤ 1.15×) {}",
+            us / FLOOR_BEFORE_US,
+            if met { "met" } else { "NOT met" }
+        ));
     }
     // The fmpy master and the notebook keep every row in memory: their speed-ups are given
     // against the CSV run (the default `run`, which does more) and against the run keeping its
@@ -251,18 +269,19 @@ fn targets(b1: &[Sample]) -> Vec<String> {
         line(
             "(CSV every step) speed-up over the original notebook",
             speed_up(original, &original.paired, orchestrated),
-            400.0,
+            NOTEBOOK_SPEED_UP,
             true,
         );
         if let Some(m) = in_memory {
             line(
                 "(rows in memory, like the notebook's) speed-up over the original notebook",
                 speed_up(original, &original.paired_in_memory, m),
-                400.0,
+                NOTEBOOK_SPEED_UP,
                 true,
             );
         }
     }
+    lines.extend(floor_line);
     lines
 }
 
