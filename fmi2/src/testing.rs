@@ -3,6 +3,8 @@
 //! ABI and our importer).
 
 use crate::import::{Fmu, ImportError, LIBRARY_EXTENSION, PLATFORM};
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+pub mod load_cycles;
 use std::path::{Path, PathBuf};
 
 /// The directory cargo builds libraries into for the running test (`target/<profile>`), found

@@ -8,10 +8,10 @@
 //! not undefined behaviour.
 
 use super::Model;
-use super::describe::ModelMeta;
 use super::fmu_state::{STATE_TAG, SavedState};
 use super::instance::{CallResult, Failure, Instance};
 use super::logger::{Logger, Severity};
+use super::meta_cell::MetaCell;
 use super::state::Call;
 use crate::ffi::*;
 use std::any::Any;
@@ -208,13 +208,14 @@ pub fn resource_path(uri: &str) -> Option<PathBuf> {
 }
 
 /// `fmi2Instantiate`: returns NULL (after logging, when a logger is given) on a wrong GUID or
-/// `fmuType`, a NULL instance name or callback struct, or a panic.
+/// `fmuType`, a NULL instance name or callback struct, or a panic. A returned instance counts
+/// as live in `cell` until [`free_instance`].
 ///
 /// # Safety
 /// String arguments must be null or NUL-terminated; `functions` null or valid for the call.
 #[allow(clippy::too_many_arguments)]
 pub unsafe fn instantiate<M: Model>(
-    meta: fn() -> &'static ModelMeta<M>,
+    cell: &'static MetaCell<M>,
     instance_name: fmi2String,
     fmu_type: c_int,
     guid: fmi2String,
@@ -228,6 +229,8 @@ pub unsafe fn instantiate<M: Model>(
     }
     // SAFETY: non-null; the host keeps the struct valid during the call. We copy it.
     let callbacks = unsafe { *functions };
+    // Counted before the metadata is touched, so that it cannot be released under us.
+    cell.instance_created();
     let result = catch_unwind(AssertUnwindSafe(|| {
         // SAFETY: string arguments are null or NUL-terminated per the FMI contract.
         let name = unsafe { text(instance_name) };
@@ -253,7 +256,7 @@ pub unsafe fn instantiate<M: Model>(
                 M::MODEL_IDENTIFIER
             ));
         }
-        let meta = meta();
+        let meta = cell.get();
         // SAFETY: as above.
         let given = unsafe { text(guid) }.unwrap_or_default();
         if given != meta.guid() {
@@ -272,15 +275,18 @@ pub unsafe fn instantiate<M: Model>(
     }));
     match result {
         Ok(Some(c)) => c,
-        Ok(None) | Err(_) => std::ptr::null_mut(),
+        Ok(None) | Err(_) => {
+            cell.instance_freed();
+            std::ptr::null_mut()
+        }
     }
 }
 
 /// `fmi2FreeInstance`.
 ///
 /// # Safety
-/// `c` must be null or a live instance of `M`; it is invalid afterwards.
-pub unsafe fn free_instance<M: Model>(c: fmi2Component) {
+/// `c` must be null or a live instance of `M` created with `cell`; it is invalid afterwards.
+pub unsafe fn free_instance<M: Model>(cell: &'static MetaCell<M>, c: fmi2Component) {
     if c.is_null() {
         return;
     }
@@ -290,6 +296,7 @@ pub unsafe fn free_instance<M: Model>(c: fmi2Component) {
         if inst.is_live() {
             inst.retire();
             drop(inst);
+            cell.instance_freed();
         } else {
             // Not ours or already freed: leak rather than double-free.
             std::mem::forget(inst);

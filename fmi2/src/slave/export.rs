@@ -20,13 +20,28 @@ macro_rules! export_fmu {
 
             type M = $model;
 
-            static META: ::std::sync::OnceLock<$crate::slave::ModelMeta<M>> =
-                ::std::sync::OnceLock::new();
+            /// The model's metadata, shared by its instances and freed when the binary is
+            /// unloaded.
+            pub static META: $crate::slave::MetaCell<M> = $crate::slave::MetaCell::new();
 
-            /// The model's metadata, built once per process from its variable table.
+            /// The model's metadata, built on first use from its variable table.
             pub fn meta() -> &'static $crate::slave::ModelMeta<M> {
-                META.get_or_init($crate::slave::ModelMeta::<M>::build)
+                META.get()
             }
+
+            /// Frees [`META`] when the dynamic loader unloads this binary (`dlclose`) or the
+            /// process exits: an ELF destructor, so that reloading the FMU does not leak.
+            #[cfg(all(unix, not(target_vendor = "apple")))]
+            #[used]
+            #[unsafe(link_section = ".fini_array")]
+            static RELEASE_META: extern "C" fn() = {
+                extern "C" fn release_meta() {
+                    // SAFETY: runs when no code of this binary runs any more (unloading or
+                    // exit); `release` keeps the metadata while an instance is alive.
+                    let _ = ::std::panic::catch_unwind(|| unsafe { META.release() });
+                }
+                release_meta
+            };
 
             /// `modelDescription.xml` of this binary (for the packager).
             #[unsafe(no_mangle)]
@@ -78,7 +93,7 @@ macro_rules! export_fmu {
             ) -> fmi2Component {
                 unsafe {
                     abi::instantiate::<M>(
-                        meta,
+                        &META,
                         instance_name,
                         fmu_type,
                         guid,
@@ -92,7 +107,7 @@ macro_rules! export_fmu {
 
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
-                unsafe { abi::free_instance::<M>(c) }
+                unsafe { abi::free_instance::<M>(&META, c) }
             }
 
             #[unsafe(no_mangle)]

@@ -17,12 +17,14 @@ mod export;
 pub mod fmu_state;
 pub mod instance;
 pub mod logger;
+pub mod meta_cell;
 pub mod state;
 pub mod variable;
 
 pub use describe::{ModelInfo, ModelMeta};
 pub use instance::Instance;
 pub use logger::{Context, Environment, Experiment, Severity};
+pub use meta_cell::MetaCell;
 pub use state::InstanceState;
 pub use variable::{Access, SetPhase, Variable};
 
