@@ -238,9 +238,10 @@ struct Scratch {
 /// [`commit`](Self::commit), [`reset`](Self::reset) and [`restore_state`](Self::restore_state)
 /// never allocate (except to format an error).
 ///
-/// `Serialize`/`Deserialize` (when `M` is) carry the model, configuration, network and the
-/// committed [`ControllerState`]; a pending tentative result is not saved (it is recomputed from
-/// the inputs). Saving only [`state`](Self::state) and restoring it with
+/// `Serialize`/`Deserialize` (when `M` is) carry the model, configuration, network, the
+/// committed [`ControllerState`] and a pending tentative result, if any: a deserialized
+/// controller is the clone of the one serialized, so [`commit`](Self::commit) works on it as on
+/// the original (an FMU state taken between `fmi2GetReal` and `fmi2DoStep`). Saving only [`state`](Self::state) and restoring it with
 /// [`restore_state`](Self::restore_state) is the allocation-free way.
 #[derive(Debug, Clone)]
 pub struct LearningController<M> {
@@ -388,6 +389,22 @@ impl<M: ControlAffine> LearningController<M> {
         }
         self.committed.copy_from(state);
         self.tentative_valid = false;
+        Ok(())
+    }
+
+    /// Makes `state` the pending tentative result (a deserialized controller's), checked for
+    /// shape and finiteness as [`compute`](Self::compute) checks its own result.
+    fn restore_tentative(&mut self, state: &ControllerState) -> Result<(), ControllerError> {
+        if let Some(msg) = self.committed.shape_mismatch(state) {
+            return Err(ControllerError::StateShape(format!(
+                "tentative result: {msg}"
+            )));
+        }
+        self.tentative.copy_from(state);
+        if !result_is_finite(&self.tentative) {
+            return Err(self.non_finite_result(state.t));
+        }
+        self.tentative_valid = true;
         Ok(())
     }
 
@@ -672,6 +689,8 @@ struct SnapshotRef<'a, M> {
     config: &'a ControllerConfig,
     network: &'a Network,
     state: &'a ControllerState,
+    /// The pending tentative result, `None` when there is none.
+    tentative: Option<&'a ControllerState>,
 }
 
 #[derive(Deserialize)]
@@ -680,6 +699,9 @@ struct Snapshot<M> {
     config: ControllerConfig,
     network: Network,
     state: ControllerState,
+    /// Absent in a snapshot written before it was saved (JSON): no tentative result.
+    #[serde(default)]
+    tentative: Option<ControllerState>,
 }
 
 impl<M: ControlAffine + Serialize> Serialize for LearningController<M> {
@@ -689,6 +711,7 @@ impl<M: ControlAffine + Serialize> Serialize for LearningController<M> {
             config: &self.config,
             network: &self.network,
             state: &self.committed,
+            tentative: self.tentative_valid.then_some(&*self.tentative),
         }
         .serialize(serializer)
     }
@@ -700,6 +723,9 @@ impl<'de, M: ControlAffine + Deserialize<'de>> Deserialize<'de> for LearningCont
         let mut c = LearningController::new(snap.model, snap.config, snap.network)
             .map_err(D::Error::custom)?;
         c.restore_state(&snap.state).map_err(D::Error::custom)?;
+        if let Some(tentative) = &snap.tentative {
+            c.restore_tentative(tentative).map_err(D::Error::custom)?;
+        }
         Ok(c)
     }
 }

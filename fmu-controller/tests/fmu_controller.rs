@@ -217,6 +217,61 @@ fn save_restore_reproduces_one_second_exactly_also_through_bytes() {
     assert_eq!(closed_loop(&mut other, &mut p, 500, 1000, 1e-3, 0), first);
 }
 
+/// Issue 15 item 1: a state taken between `fmi2GetReal` and `fmi2DoStep` (a tentative result
+/// pending) and restored through bytes must let the next step commit it, exactly as the state
+/// restored in memory does: the same outputs at once, bit for bit, and the same continuation.
+#[test]
+fn a_state_taken_between_get_and_step_restores_through_bytes_too() {
+    let fmu = fmu();
+    let mut c = Controller::original(&fmu, "pending", true);
+    c.init().unwrap();
+    let mut p = Plant::new();
+    closed_loop(&mut c, &mut p, 0, 200, 1e-3, 0);
+    // The sampling cycle of step 200, stopped after the get: a tentative result is pending.
+    c.set_state(&p.x);
+    let at_save = c.outputs();
+    let saved = c.inst.get_fmu_state().unwrap();
+    let bytes = c.inst.serialize_fmu_state(&saved).unwrap();
+    let t = 200.0 * 1e-3;
+    let plant_at_save = p.x;
+    c.inst.do_step(t, 1e-3, true).unwrap();
+    p.step(t, 1e-3, [at_save[0], at_save[1]]);
+    let first = closed_loop(&mut c, &mut p, 201, 300, 1e-3, 0);
+
+    let mut copy = Controller::original(&fmu, "restored", true);
+    copy.init().unwrap();
+    let from_bytes = copy.inst.deserialize_fmu_state(&bytes).unwrap();
+    c.inst.set_fmu_state(&saved).unwrap();
+    copy.inst.set_fmu_state(&from_bytes).unwrap();
+    for (how, other) in [("in memory", &mut c), ("through bytes", &mut copy)] {
+        assert_eq!(
+            other.outputs().map(f64::to_bits),
+            at_save.map(f64::to_bits),
+            "outputs right after the restore {how}"
+        );
+        other
+            .inst
+            .do_step(t, 1e-3, true)
+            .unwrap_or_else(|e| panic!("step after the restore {how}: {e}"));
+        p.x = plant_at_save;
+        p.step(t, 1e-3, [at_save[0], at_save[1]]);
+        assert_eq!(
+            closed_loop(other, &mut p, 201, 300, 1e-3, 0),
+            first,
+            "{how}"
+        );
+    }
+    // The step also commits without a get in between (the bytes restored, then stepped).
+    let mut fresh = Controller::original(&fmu, "no-get", true);
+    fresh.init().unwrap();
+    let state = fresh.inst.deserialize_fmu_state(&bytes).unwrap();
+    fresh.inst.set_fmu_state(&state).unwrap();
+    fresh.inst.do_step(t, 1e-3, true).unwrap();
+    p.x = plant_at_save;
+    p.step(t, 1e-3, [at_save[0], at_save[1]]);
+    assert_eq!(closed_loop(&mut fresh, &mut p, 201, 300, 1e-3, 0), first);
+}
+
 #[test]
 fn bad_parameters_fail_initialization_with_a_message_naming_variable_and_value() {
     let fmu = fmu();
