@@ -186,11 +186,22 @@ impl ControllerFmu {
     #[cold]
     #[inline(never)]
     fn build_controller(&mut self) -> Result<(), ModelError> {
+        let (config, model) = self.validated_parameters()?;
+        self.config = config;
+        let network = self.network()?;
+        let c = LearningController::new(model, self.config.clone(), network)
+            .map_err(|e| ModelError::error(e.to_string()))?;
+        self.controller = Some(c);
+        Ok(())
+    }
+
+    /// The parameter checks of initialization, without the network: the configuration with
+    /// `Nc`, `Na` applied and the controller's model of the plant.
+    fn validated_parameters(&self) -> Result<(ControllerConfig, Helicopter), ModelError> {
         let err = |e: &dyn std::fmt::Display| ModelError::error(e.to_string());
-        self.config.nc =
-            ControllerConfig::count_from_int("Nc", self.nc.into()).map_err(|e| err(&e))?;
-        self.config.na =
-            ControllerConfig::count_from_int("Na", self.na.into()).map_err(|e| err(&e))?;
+        let mut config = self.config.clone();
+        config.nc = ControllerConfig::count_from_int("Nc", self.nc.into()).map_err(|e| err(&e))?;
+        config.na = ControllerConfig::count_from_int("Na", self.na.into()).map_err(|e| err(&e))?;
         if ![REFERENCE_INTERNAL, REFERENCE_EXTERNAL].contains(&self.reference) {
             return Err(ModelError::error(format!(
                 "reference = {} must be 1 (internal generator) or 2 (external inputs)",
@@ -207,12 +218,8 @@ impl ControllerFmu {
             }
         }
         let model = controller_model(&self.model_params, &self.mismatch).map_err(|e| err(&e))?;
-        self.config.validate(2, 2).map_err(|e| err(&e))?;
-        let network = self.network()?;
-        let c =
-            LearningController::new(model, self.config.clone(), network).map_err(|e| err(&e))?;
-        self.controller = Some(c);
-        Ok(())
+        config.validate(2, 2).map_err(|e| err(&e))?;
+        Ok((config, model))
     }
 
     /// The reference `(xd, ẋd, ẍd)` at `t`, written into the three arrays.
@@ -661,6 +668,23 @@ impl Model for ControllerFmu {
 
     fn exit_initialization_mode(&mut self, _ctx: &Context) -> Result<(), ModelError> {
         self.ensure_controller()?;
+        Ok(())
+    }
+
+    fn check_restored(&self) -> Result<(), ModelError> {
+        // The network is not read again (the state carries the one built at initialization;
+        // the file may have changed since): the parameters are checked as initialization
+        // checks them, and the controller must be the one they describe.
+        let (config, model) = self.validated_parameters()?;
+        let Some(c) = &self.controller else {
+            return Ok(()); // built from the parameters (and the network file) at first use
+        };
+        if c.config() != &config || c.model() != &model {
+            return Err(ModelError::error(
+                "the controller in the state does not match its parameters (Nc, Na, gains, \
+                 model.*, mismatch.*)",
+            ));
+        }
         Ok(())
     }
 

@@ -260,31 +260,18 @@ impl Model for Plant {
     }
 
     fn exit_initialization_mode(&mut self, ctx: &Context) -> Result<(), ModelError> {
-        self.params.validate().map_err(ModelError::error)?;
-        if self.settings.max_internal_steps < 1 {
-            return Err(ModelError::error(format!(
-                "max_internal_steps = {} must be >= 1",
-                self.settings.max_internal_steps
-            )));
-        }
-        self.settings
-            .integrator()
-            .validate()
-            .map_err(|e| ModelError::error(e.to_string()))?;
+        self.validate("initial state")?;
         if self.settings.rtol < RTOL_FLOOR {
             ctx.warning(&format!(
                 "rtol = {} is below 100 eps; the integrator uses {RTOL_FLOOR} (as scipy's RK45)",
                 self.settings.rtol
             ));
         }
-        for (name, v) in STATE.iter().zip(self.x) {
-            if !v.is_finite() {
-                return Err(ModelError::error(format!(
-                    "initial state {name} = {v} is not finite"
-                )));
-            }
-        }
         Ok(())
+    }
+
+    fn check_restored(&self) -> Result<(), ModelError> {
+        self.validate("state")
     }
 
     fn do_step(&mut self, t: f64, h: f64, _ctx: &Context) -> Result<(), ModelError> {
@@ -298,6 +285,32 @@ impl Model for Plant {
         plant
             .integrate(integrator, t, &mut self.x, &self.u, &self.tau, h)
             .map_err(|e| ModelError::discard(format!("step from t = {t} by {h} s: {e}")))?;
+        Ok(())
+    }
+}
+
+impl Plant {
+    /// The checks of `fmi2ExitInitializationMode`: parameters, integrator settings and a finite
+    /// state (`what` names it in the message: the initial state, or a restored one).
+    fn validate(&self, what: &str) -> Result<(), ModelError> {
+        self.params.validate().map_err(ModelError::error)?;
+        if self.settings.max_internal_steps < 1 {
+            return Err(ModelError::error(format!(
+                "max_internal_steps = {} must be >= 1",
+                self.settings.max_internal_steps
+            )));
+        }
+        self.settings
+            .integrator()
+            .validate()
+            .map_err(|e| ModelError::error(e.to_string()))?;
+        for (name, v) in STATE.iter().zip(self.x) {
+            if !v.is_finite() {
+                return Err(ModelError::error(format!(
+                    "{what} {name} = {v} is not finite"
+                )));
+            }
+        }
         Ok(())
     }
 }

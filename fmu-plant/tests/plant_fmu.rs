@@ -244,3 +244,84 @@ fn two_instances_in_one_process_step_independently() {
     b.get_real(&[theta], &mut v).unwrap();
     assert_ne!(v[0], alone);
 }
+
+/// CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320), bit by bit from its definition: what
+/// the serialized state's header carries over the payload.
+fn crc32(bytes: &[u8]) -> u32 {
+    let mut crc = !0u32;
+    for &b in bytes {
+        crc ^= u32::from(b);
+        for _ in 0..8 {
+            crc = if crc & 1 == 1 {
+                (crc >> 1) ^ 0xEDB8_8320
+            } else {
+                crc >> 1
+            };
+        }
+    }
+    !crc
+}
+
+/// Offset of the payload in a serialized state: magic 8, format 4, two length-prefixed
+/// texts, payload length 8, CRC 4.
+fn payload_offset(bytes: &[u8]) -> usize {
+    let text = |at: usize| usize::from(u16::from_le_bytes([bytes[at], bytes[at + 1]]));
+    let guid_at = 12 + 2 + text(12);
+    guid_at + 2 + text(guid_at) + 8 + 4
+}
+
+/// Issue 15 item 11 (FMU part): a serialized state claiming to be initialized with a negative
+/// inertia (header and checksum valid: a CRC is no signature) is refused with the message of
+/// `fmi2ExitInitializationMode`, and the instance that was asked to read it is unchanged.
+#[test]
+fn a_deserialized_state_is_validated_like_initialization() {
+    let fmu = fmu();
+    // The bytes: a state of an instance that was given Jp = -1 but not initialized yet (the
+    // parameter is only checked then), relabelled StepComplete, checksum recomputed.
+    let mut donor = Plant::new("donor");
+    donor.set("Jp", -1.0).unwrap();
+    let state = donor.inst.get_fmu_state().unwrap();
+    let mut bytes = donor.inst.serialize_fmu_state(&state).unwrap();
+    let at = payload_offset(&bytes);
+    assert_eq!(
+        bytes[at], 0,
+        "the payload starts with the state Instantiated"
+    );
+    bytes[at] = 2; // StepComplete
+    let crc = crc32(&bytes[at..]);
+    bytes[at - 4..at].copy_from_slice(&crc.to_le_bytes());
+
+    let mut p = Plant::new("victim");
+    p.set("Vp", 2.0).unwrap();
+    p.init();
+    p.inst.do_step(0.0, 0.01, true).unwrap();
+    let before = p.state();
+    let err = p.inst.deserialize_fmu_state(&bytes).unwrap_err();
+    assert_eq!(err.status, ErrorStatus::Error);
+    let text = err.to_string();
+    assert!(
+        text.contains("helicopter parameter Jp = -1 must be > 0"),
+        "the message of exit-initialization: {text}"
+    );
+    // Unchanged: same outputs, and it steps on exactly as an instance that never saw the bytes.
+    assert_eq!(p.state(), before);
+    p.inst.do_step(0.01, 0.01, true).unwrap();
+    let mut q = Plant::new("reference");
+    q.set("Vp", 2.0).unwrap();
+    q.init();
+    q.inst.do_step(0.0, 0.01, true).unwrap();
+    q.inst.do_step(0.01, 0.01, true).unwrap();
+    assert_eq!(p.state(), q.state());
+    // The same bytes, left Instantiated, are fine: initialization checks them later.
+    bytes[at] = 0;
+    let crc = crc32(&bytes[at..]);
+    bytes[at - 4..at].copy_from_slice(&crc.to_le_bytes());
+    let s = p.inst.deserialize_fmu_state(&bytes).unwrap();
+    p.inst.set_fmu_state(&s).unwrap();
+    p.inst.enter_initialization_mode().unwrap();
+    let err = p.inst.exit_initialization_mode().unwrap_err();
+    assert!(
+        err.to_string()
+            .contains("helicopter parameter Jp = -1 must be > 0")
+    );
+}

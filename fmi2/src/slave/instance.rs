@@ -599,6 +599,7 @@ impl<M: Model> Instance<M> {
     /// `fmi2SetFMUstate`.
     pub fn restore_state(&mut self, s: &SavedState<M>) -> CallResult {
         self.check(Call::FmuState, "fmi2SetFMUstate")?;
+        check_restorable(s, "fmi2SetFMUstate")?;
         self.state = s.state;
         self.time = s.time;
         self.env.experiment = s.experiment;
@@ -616,9 +617,31 @@ impl<M: Model> Instance<M> {
     /// `fmi2DeSerializeFMUstate`.
     pub fn deserialize_state(&self, bytes: &[u8]) -> Result<SavedState<M>, Failure> {
         self.check(Call::FmuState, "fmi2DeSerializeFMUstate")?;
-        fmu_state::deserialize(bytes, M::MODEL_IDENTIFIER, self.meta.guid())
-            .map_err(|e| Failure::reject(format!("fmi2DeSerializeFMUstate: {e}")))
+        let s = fmu_state::deserialize(bytes, M::MODEL_IDENTIFIER, self.meta.guid())
+            .map_err(|e| Failure::reject(format!("fmi2DeSerializeFMUstate: {e}")))?;
+        check_restorable(&s, "fmi2DeSerializeFMUstate")?;
+        Ok(s)
     }
+}
+
+/// Refuse a saved state that the instance could not have been in: a non-finite time, or (past
+/// initialization) a model [`Model::check_restored`] rejects.
+fn check_restorable<M: Model>(s: &SavedState<M>, function: &str) -> Result<(), Failure> {
+    if !s.time.is_finite() {
+        return Err(Failure::reject(format!(
+            "{function}: the state's time {} is not finite",
+            s.time
+        )));
+    }
+    if matches!(
+        s.state,
+        InstanceState::StepComplete | InstanceState::StepFailed | InstanceState::Terminated
+    ) {
+        s.model.check_restored().map_err(|e| {
+            Failure::reject(format!("{function}: the state is invalid: {}", e.message))
+        })?;
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -93,6 +93,16 @@ pub trait Model: Clone + Serialize + DeserializeOwned + Send + 'static {
     /// Called by `fmi2ExitInitializationMode`: validate parameters, build internal structures.
     fn exit_initialization_mode(&mut self, ctx: &Context) -> Result<(), ModelError>;
 
+    /// Called when an FMU state is restored into an instance (`fmi2DeSerializeFMUstate` and
+    /// `fmi2SetFMUstate`) whose saved state machine state is past initialization
+    /// (StepComplete, StepFailed, Terminated): check what
+    /// [`exit_initialization_mode`](Self::exit_initialization_mode) checks, with the same
+    /// messages. Serialized bytes come from outside (a CRC is no signature): an error refuses
+    /// the restore with `fmi2Error` and leaves the instance unchanged.
+    fn check_restored(&self) -> Result<(), ModelError> {
+        Ok(())
+    }
+
     /// Called before every `fmi2Get*`: bring outputs up to date with the current inputs.
     /// Must be idempotent and must not commit anything (outputs may be computed tentatively
     /// and cached).
