@@ -52,6 +52,31 @@ pub enum NetworkError {
         /// Actual number of columns.
         got_cols: usize,
     },
+    /// Not a regular file (a FIFO would block initialization, a device like `/dev/zero` would
+    /// be read without end).
+    #[error(
+        "network_file {path} is {kind}, not a regular file; only regular files of at most \
+         {} are read",
+        limit_text()
+    )]
+    NotAFile {
+        /// Path as given.
+        path: PathBuf,
+        /// What it is instead ("a FIFO", "a character device", ...).
+        kind: &'static str,
+    },
+    /// Larger than [`MAX_NETWORK_FILE_BYTES`].
+    #[error(
+        "network_file {path} has {size} bytes or more, beyond the limit of {} for a network \
+         file",
+        limit_text()
+    )]
+    TooLarge {
+        /// Path as given.
+        path: PathBuf,
+        /// Its size (or the bytes read before the limit stopped the read).
+        size: u64,
+    },
     /// A NaN or infinite entry.
     #[error("network key `{key}`: entry [{row}][{col}] = {value} is not finite")]
     NonFinite {
@@ -75,6 +100,99 @@ pub enum NetworkError {
     /// Bad arguments to [`Network::random`].
     #[error("random network: {0}")]
     Random(String),
+}
+
+/// The largest network file read: 64 MiB, some 2.5 million numbers (the original notebook's
+/// network is 18 KB; a network of 100,000 nodes per layer about 20 MB).
+pub const MAX_NETWORK_FILE_BYTES: u64 = 64 * 1024 * 1024;
+
+/// [`MAX_NETWORK_FILE_BYTES`] for messages.
+fn limit_text() -> String {
+    format!("{} MiB", MAX_NETWORK_FILE_BYTES / (1024 * 1024))
+}
+
+/// The file at `path` as text, refused unless it is a regular file of at most `limit` bytes.
+/// Checked before opening (opening a FIFO for reading blocks until a writer comes), again on
+/// the opened file (it may have been replaced in between; on Unix it is opened non-blocking,
+/// so a FIFO put there does not block either), and the read stops at `limit + 1` bytes (a file
+/// that grows, or reports no size).
+fn read_bounded(path: &Path, limit: u64) -> Result<String, NetworkError> {
+    use std::io::Read;
+    let io = |e: std::io::Error| NetworkError::Io {
+        path: path.to_owned(),
+        message: e.to_string(),
+    };
+    let check = |meta: &std::fs::Metadata| -> Result<(), NetworkError> {
+        if let Some(kind) = not_regular(&meta.file_type()) {
+            return Err(NetworkError::NotAFile {
+                path: path.to_owned(),
+                kind,
+            });
+        }
+        if meta.len() > limit {
+            return Err(NetworkError::TooLarge {
+                path: path.to_owned(),
+                size: meta.len(),
+            });
+        }
+        Ok(())
+    };
+    check(&std::fs::metadata(path).map_err(io)?)?;
+    let file = open_for_reading(path).map_err(io)?;
+    let meta = file.metadata().map_err(io)?;
+    check(&meta)?;
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    file.take(limit + 1).read_to_end(&mut bytes).map_err(io)?;
+    if bytes.len() as u64 > limit {
+        return Err(NetworkError::TooLarge {
+            path: path.to_owned(),
+            size: bytes.len() as u64,
+        });
+    }
+    String::from_utf8(bytes).map_err(|e| NetworkError::Io {
+        path: path.to_owned(),
+        message: format!("not UTF-8 text ({e})"),
+    })
+}
+
+/// What a file that is not regular is, for the message; `None` for a regular file.
+fn not_regular(t: &std::fs::FileType) -> Option<&'static str> {
+    if t.is_file() {
+        return None;
+    }
+    if t.is_dir() {
+        return Some("a folder");
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if t.is_fifo() {
+            return Some("a FIFO");
+        }
+        if t.is_char_device() {
+            return Some("a character device");
+        }
+        if t.is_block_device() {
+            return Some("a block device");
+        }
+        if t.is_socket() {
+            return Some("a socket");
+        }
+    }
+    Some("not a regular file")
+}
+
+/// Open for reading; on Unix non-blocking, so that opening a FIFO returns at once (reads of
+/// a regular file are not affected).
+fn open_for_reading(path: &Path) -> std::io::Result<std::fs::File> {
+    let mut options = std::fs::OpenOptions::new();
+    options.read(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        options.custom_flags(libc::O_NONBLOCK);
+    }
+    options.open(path)
 }
 
 /// Centres and initial weights of the critic and actor RBF networks of a model with `n`
@@ -184,13 +302,11 @@ impl Network {
         Ok(net)
     }
 
-    /// Reads and parses a network file, see [`Network::from_json_str`].
+    /// Reads and parses a network file, see [`Network::from_json_str`]. Only a regular file
+    /// (symbolic links followed) of at most [`MAX_NETWORK_FILE_BYTES`] is read: anything else
+    /// is refused before reading ([`NetworkError::NotAFile`], [`NetworkError::TooLarge`]).
     pub fn from_json_file(path: impl AsRef<Path>) -> Result<Self, NetworkError> {
-        let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| NetworkError::Io {
-            path: path.to_owned(),
-            message: e.to_string(),
-        })?;
+        let text = read_bounded(path.as_ref(), MAX_NETWORK_FILE_BYTES)?;
         Self::from_json_str(&text)
     }
 
@@ -398,6 +514,56 @@ mod tests {
             net.check(1, 2, 1).unwrap_err().to_string(),
             "network key `actor_centers`: entry [0][1] = NaN is not finite"
         );
+    }
+
+    /// Issue 15 item 10: a file beyond the limit is refused before it is read (a sparse file:
+    /// no disk space used), naming the path and the limit.
+    #[test]
+    fn a_file_beyond_the_limit_is_refused_naming_path_and_limit() {
+        let path = std::env::temp_dir().join(format!("big-net-{}.json", std::process::id()));
+        let f = std::fs::File::create(&path).unwrap();
+        f.set_len(MAX_NETWORK_FILE_BYTES + 1).unwrap();
+        let e = Network::from_json_file(&path).unwrap_err();
+        std::fs::remove_file(&path).unwrap();
+        assert!(matches!(e, NetworkError::TooLarge { .. }), "{e:?}");
+        let text = e.to_string();
+        assert!(
+            text.contains(&path.display().to_string()) && text.contains("64 MiB"),
+            "{text}"
+        );
+        // At the limit it is read (and then is not JSON).
+        let f = std::fs::File::create(&path).unwrap();
+        f.set_len(16).unwrap();
+        let e = Network::from_json_file(&path).unwrap_err();
+        std::fs::remove_file(&path).unwrap();
+        assert!(matches!(e, NetworkError::Json(_)), "{e:?}");
+    }
+
+    /// Devices, FIFOs and folders are refused without reading or blocking.
+    #[cfg(unix)]
+    #[test]
+    fn devices_fifos_and_folders_are_refused_without_reading() {
+        let fifo = std::env::temp_dir().join(format!("net-fifo-{}", std::process::id()));
+        let c = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+        // SAFETY: a NUL-terminated path; mkfifo only creates a file.
+        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+        let cases = [
+            (PathBuf::from("/dev/zero"), "a character device"),
+            (fifo.clone(), "a FIFO"),
+            (std::env::temp_dir(), "a folder"),
+        ];
+        for (path, kind) in cases {
+            let e = Network::from_json_file(&path).unwrap_err();
+            let text = e.to_string();
+            assert!(
+                matches!(e, NetworkError::NotAFile { .. })
+                    && text.contains(kind)
+                    && text.contains(&path.display().to_string())
+                    && text.contains("64 MiB"),
+                "{text}"
+            );
+        }
+        std::fs::remove_file(&fifo).unwrap();
     }
 
     #[test]

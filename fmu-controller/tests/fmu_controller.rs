@@ -308,6 +308,12 @@ fn bad_parameters_fail_initialization_with_a_message_naming_variable_and_value()
             }),
             "Nc = 10 does not match network_file",
         ),
+        // Issue 15 item 10: a device is refused before it is read (it used to allocate GBs).
+        (
+            Box::new(|c| c.set_str("network_file", "/dev/zero")),
+            "network_file = \"/dev/zero\" (resolved to /dev/zero): network_file /dev/zero is \
+             a character device, not a regular file; only regular files of at most 64 MiB",
+        ),
     ];
     for (apply, needle) in cases {
         let mut c = Controller::new(&fmu, "bad");
