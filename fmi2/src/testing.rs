@@ -3,6 +3,7 @@
 //! ABI and our importer).
 
 use crate::import::{Fmu, ImportError, LIBRARY_EXTENSION, PLATFORM};
+pub mod call_fuzz;
 #[cfg(all(target_os = "linux", target_env = "gnu"))]
 pub mod load_cycles;
 use std::path::{Path, PathBuf};

@@ -9,6 +9,11 @@ use thiserror::Error;
 
 use crate::network::NetworkError;
 
+/// The most RBF nodes per network an FMU parameter (`Nc`, `Na`) may ask for: 100,000 nodes
+/// take some 5 MB and a few milliseconds per sample; `Nc = 2147483647` would ask the allocator
+/// for 64 GB and abort the host process.
+pub const MAX_NODES: usize = 100_000;
+
 /// A bad controller parameter: the message names the variable as the FMU names it and its value.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum ConfigError {
@@ -55,6 +60,16 @@ pub enum ConfigError {
         name: String,
         /// The offending value.
         value: i64,
+    },
+    /// A count (`Nc`, `Na`) beyond [`MAX_NODES`].
+    #[error("{name} = {value} is more than the limit of {limit} nodes")]
+    TooMany {
+        /// FMU name of the count.
+        name: String,
+        /// The offending value.
+        value: i64,
+        /// [`MAX_NODES`].
+        limit: usize,
     },
     /// A per-dimension vector with the wrong number of entries.
     #[error("{name} has {got} entries, expected {expected}")]
@@ -174,13 +189,20 @@ impl ControllerConfig {
         }
     }
 
-    /// Converts an FMU Integer count (`Nc`, `Na`) to a `usize`, rejecting values `<= 0` with an
-    /// error that names the variable.
+    /// Converts an FMU Integer count (`Nc`, `Na`) to a `usize`, rejecting values `<= 0` and
+    /// beyond [`MAX_NODES`] with an error that names the variable.
     pub fn count_from_int(name: &str, value: i64) -> Result<usize, ConfigError> {
         if value <= 0 {
             return Err(ConfigError::Count {
                 name: name.to_owned(),
                 value,
+            });
+        }
+        if value > MAX_NODES as i64 {
+            return Err(ConfigError::TooMany {
+                name: name.to_owned(),
+                value,
+                limit: MAX_NODES,
             });
         }
         usize::try_from(value).map_err(|_| ConfigError::Count {
@@ -402,6 +424,16 @@ mod tests {
                 .unwrap_err()
                 .to_string(),
             "Na = -3 must be > 0"
+        );
+        assert_eq!(
+            ControllerConfig::count_from_int("Nc", i32::MAX.into())
+                .unwrap_err()
+                .to_string(),
+            "Nc = 2147483647 is more than the limit of 100000 nodes"
+        );
+        assert_eq!(
+            ControllerConfig::count_from_int("Nc", MAX_NODES as i64).unwrap(),
+            MAX_NODES
         );
     }
 }

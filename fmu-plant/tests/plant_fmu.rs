@@ -275,7 +275,6 @@ fn payload_offset(bytes: &[u8]) -> usize {
 /// `fmi2ExitInitializationMode`, and the instance that was asked to read it is unchanged.
 #[test]
 fn a_deserialized_state_is_validated_like_initialization() {
-    let fmu = fmu();
     // The bytes: a state of an instance that was given Jp = -1 but not initialized yet (the
     // parameter is only checked then), relabelled StepComplete, checksum recomputed.
     let mut donor = Plant::new("donor");

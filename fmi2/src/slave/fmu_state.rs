@@ -53,6 +53,12 @@ pub enum StateError {
     /// Not a state written by this runtime.
     #[error("serialized FMU state has no valid header (not written by this FMU)")]
     BadMagic,
+    /// Bytes after the payload (a state is exactly as long as its header says).
+    #[error("serialized FMU state has {extra} bytes after its payload")]
+    Trailing {
+        /// How many.
+        extra: usize,
+    },
     /// Another format version.
     #[error("serialized FMU state has format version {0}, this FMU reads version {FORMAT}")]
     Version(u32),
@@ -160,11 +166,22 @@ pub fn deserialize<M: DeserializeOwned>(
     let crc = r.u32()?;
     let len = usize::try_from(len).map_err(|_| StateError::BadMagic)?;
     let payload = r.take(len)?;
+    if r.pos != bytes.len() {
+        return Err(StateError::Trailing {
+            extra: bytes.len() - r.pos,
+        });
+    }
     if crc32fast::hash(payload) != crc {
         return Err(StateError::Checksum);
     }
-    let state: SavedState<M> =
-        postcard::from_bytes(payload).map_err(|e| StateError::Decode(e.to_string()))?;
+    let (state, rest): (SavedState<M>, _) =
+        postcard::take_from_bytes(payload).map_err(|e| StateError::Decode(e.to_string()))?;
+    if !rest.is_empty() {
+        return Err(StateError::Decode(format!(
+            "{} bytes of the payload are left over",
+            rest.len()
+        )));
+    }
     Ok(state)
 }
 
@@ -217,5 +234,11 @@ mod tests {
             deserialize::<Vec<f64>>(&[], "M", "{g}"),
             Err(StateError::BadMagic)
         ));
+        let mut longer = bytes.clone();
+        longer.push(0);
+        assert_eq!(
+            deserialize::<Vec<f64>>(&longer, "M", "{g}").err(),
+            Some(StateError::Trailing { extra: 1 })
+        );
     }
 }
