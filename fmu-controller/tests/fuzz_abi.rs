@@ -32,6 +32,7 @@ fn run(seed: u64, sequences: usize, calls: usize, trials: usize) -> Report {
         library: &lib,
         description: &meta().description,
         resource_uri: None,
+        fixed: &[],
     };
     let mut r = call_sequences(&target, seed, sequences, calls);
     r += state_round_trips(&target, seed, trials, &[]);

@@ -5,7 +5,7 @@
 //! --ignored`).
 
 use fmi2::testing::call_fuzz::{
-    Report, Target, call_sequences, corrupted_states, state_round_trips,
+    Param, Report, Target, call_sequences, corrupted_states, state_round_trips,
 };
 use helicopter_plant::fmi2_exports::meta;
 use std::path::{Path, PathBuf};
@@ -26,12 +26,26 @@ fn library() -> PathBuf {
     fmi2::testing::profile_dir().join("libhelicopter_plant.so")
 }
 
+fn vr(name: &str) -> u32 {
+    meta()
+        .description
+        .model_variables
+        .iter()
+        .find(|v| v.name == name)
+        .unwrap()
+        .value_reference
+}
+
 fn run(seed: u64, sequences: usize, calls: usize, trials: usize) -> Report {
     let lib = library();
     let target = Target {
         library: &lib,
         description: &meta().description,
         resource_uri: None,
+        // A step may spend its whole budget of internal steps (an atol of 5e-324 at a zero
+        // state makes the integrator take the smallest steps): 10,000,000 by default, seconds
+        // each in a debug build; 20,000 keeps a sequence short and still tests the budget.
+        fixed: &[Param::Integer(vr("max_internal_steps"), 20_000)],
     };
     let mut r = call_sequences(&target, seed, sequences, calls);
     r += state_round_trips(&target, seed, trials, &[]);

@@ -109,6 +109,10 @@ pub struct Target<'a> {
     pub description: &'a ModelDescription,
     /// `fmuResourceLocation` to instantiate with (`None`: NULL).
     pub resource_uri: Option<&'a str>,
+    /// Parameters [`call_sequences`] sets after every instantiation and reset and never
+    /// changes: e.g. a smaller step budget, so that a step the model may legitimately spend
+    /// its whole (large) budget on stays short in a debug build.
+    pub fixed: &'a [Param],
 }
 
 /// A parameter value set in Instantiated before initialization (value reference, value).
@@ -125,6 +129,15 @@ pub enum Param {
 }
 
 impl Param {
+    fn vr(&self) -> u32 {
+        match self {
+            Param::Real(vr, _)
+            | Param::Integer(vr, _)
+            | Param::Boolean(vr, _)
+            | Param::String(vr, _) => *vr,
+        }
+    }
+
     fn op(&self) -> Op {
         match self {
             Param::Real(vr, v) => Op::SetReal(vec![*vr], vec![*v]),
@@ -329,6 +342,15 @@ impl Op {
 struct Gen {
     vars: Vec<Var>,
     rng: Rng,
+}
+
+/// The variables a sequence may set: all but the [`Target::fixed`] ones.
+fn free_variables(target: &Target) -> Vec<Var> {
+    let fixed: Vec<u32> = target.fixed.iter().map(Param::vr).collect();
+    variables(target.description)
+        .into_iter()
+        .filter(|v| !fixed.contains(&v.vr))
+        .collect()
 }
 
 impl Gen {
@@ -747,6 +769,7 @@ impl Drop for Raw<'_> {
 /// The reference model's view of one instance.
 struct Checked<'l> {
     raw: Raw<'l>,
+    fixed: Vec<Op>,
     state: InstanceState,
     outputs: Vec<u32>,
     trace: Vec<(i32, Vec<u64>)>,
@@ -759,11 +782,25 @@ impl<'l> Checked<'l> {
             .filter(|v| v.causality == Causality::Output && v.ty == BaseType::Real)
             .map(|v| v.vr)
             .collect();
-        Checked {
+        let mut c = Checked {
             raw: Raw::new(lib, target, name),
+            fixed: target.fixed.iter().map(Param::op).collect(),
             state: InstanceState::Instantiated,
             outputs,
             trace: Vec::new(),
+        };
+        c.apply_fixed();
+        c
+    }
+
+    /// Set the fixed parameters (in Instantiated: after creation and every reset).
+    fn apply_fixed(&mut self) {
+        for op in &self.fixed {
+            let (code, _) = self.raw.run(op);
+            assert!(
+                code <= STATUS_WARNING,
+                "fixed parameter {op:?}: status {code}"
+            );
         }
     }
 
@@ -886,6 +923,9 @@ impl<'l> Checked<'l> {
         }
         self.state = expected;
         self.trace.push((code, read));
+        if matches!(op, Op::Reset) {
+            self.apply_fixed();
+        }
     }
 }
 
@@ -904,11 +944,11 @@ pub fn call_sequences(target: &Target, seed: u64, sequences: usize, calls: usize
     for k in 0..sequences {
         let seq_seed = seed.wrapping_add(k as u64);
         let mut gen_a = Gen {
-            vars: variables(target.description),
+            vars: free_variables(target),
             rng: Rng(seq_seed),
         };
         let mut gen_b = Gen {
-            vars: variables(target.description),
+            vars: free_variables(target),
             rng: Rng(!seq_seed),
         };
         let ctx = || format!("seed {seed}, sequence {k} (sequence seed {seq_seed})");
