@@ -43,7 +43,8 @@ macro_rules! export_fmu {
                 release_meta
             };
 
-            /// `modelDescription.xml` of this binary (for the packager).
+            /// `modelDescription.xml` of this binary (for the packager); valid while the binary
+            /// is loaded (copy it before unloading).
             #[unsafe(no_mangle)]
             pub extern "C" fn fmi2rsModelDescription() -> *const c_char {
                 match ::std::panic::catch_unwind(|| meta().xml.as_ptr()) {
@@ -52,7 +53,8 @@ macro_rules! export_fmu {
                 }
             }
 
-            /// `documentation/index.html` of this binary (for the packager).
+            /// `documentation/index.html` of this binary (for the packager); valid while the
+            /// binary is loaded.
             #[unsafe(no_mangle)]
             pub extern "C" fn fmi2rsDocumentation() -> *const c_char {
                 match ::std::panic::catch_unwind(|| meta().html.as_ptr()) {
