@@ -17,12 +17,14 @@ mod export;
 pub mod fmu_state;
 pub mod instance;
 pub mod logger;
+pub mod meta_cell;
 pub mod state;
 pub mod variable;
 
 pub use describe::{ModelInfo, ModelMeta};
 pub use instance::Instance;
 pub use logger::{Context, Environment, Experiment, Severity};
+pub use meta_cell::MetaCell;
 pub use state::InstanceState;
 pub use variable::{Access, SetPhase, Variable};
 
@@ -90,6 +92,16 @@ pub trait Model: Clone + Serialize + DeserializeOwned + Send + 'static {
 
     /// Called by `fmi2ExitInitializationMode`: validate parameters, build internal structures.
     fn exit_initialization_mode(&mut self, ctx: &Context) -> Result<(), ModelError>;
+
+    /// Called when an FMU state is restored into an instance (`fmi2DeSerializeFMUstate` and
+    /// `fmi2SetFMUstate`) whose saved state machine state is past initialization
+    /// (StepComplete, StepFailed, Terminated): check what
+    /// [`exit_initialization_mode`](Self::exit_initialization_mode) checks, with the same
+    /// messages. Serialized bytes come from outside (a CRC is no signature): an error refuses
+    /// the restore with `fmi2Error` and leaves the instance unchanged.
+    fn check_restored(&self) -> Result<(), ModelError> {
+        Ok(())
+    }
 
     /// Called before every `fmi2Get*`: bring outputs up to date with the current inputs.
     /// Must be idempotent and must not commit anything (outputs may be computed tentatively
