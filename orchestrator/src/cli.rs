@@ -6,11 +6,12 @@
 //! whose root is a [`UsageError`] (or a usage-kind [`LoadError`]) exits with code 2.
 
 /// `println!` that returns the write error instead of panicking: output into a closed pipe
-/// (`orchestrator … | head`) ends the command quietly (see `main.rs`), never with a panic.
+/// (`orchestrator … | head`) ends the command quietly with [`StdoutClosed`] (see `main.rs`),
+/// any other error with a message; never with a panic.
 macro_rules! say {
     ($($arg:tt)*) => {{
         use std::io::Write as _;
-        writeln!(std::io::stdout(), $($arg)*)
+        writeln!(std::io::stdout(), $($arg)*).map_err($crate::cli::stdout_error)
     }};
 }
 
@@ -18,7 +19,7 @@ macro_rules! say {
 macro_rules! say_raw {
     ($($arg:tt)*) => {{
         use std::io::Write as _;
-        write!(std::io::stdout(), $($arg)*)
+        write!(std::io::stdout(), $($arg)*).map_err($crate::cli::stdout_error)
     }};
 }
 
@@ -35,7 +36,9 @@ use fmi2::model_description::Causality;
 use crate::master::Algorithm;
 use crate::metrics::{self, Metrics, MetricsSpec};
 use crate::observer::{Column, Grid, Observer};
+use crate::output;
 use crate::plots;
+use crate::process::{self, Interrupted};
 use crate::results::{CsvWriter, TimeSeries};
 use crate::slave::{SlaveDescription, Value, base_type_name, causality_name};
 use crate::ssp;
@@ -52,6 +55,13 @@ Exit codes:
   2  usage error (bad flag or argument, unknown --param name, unparsable --param value,
      output interval not a multiple of the step size, malformed scenario table or a column
      that is not a settable variable, bad --shard or --jobs)
+  130, 143  interrupted by SIGINT (Ctrl-C) or SIGTERM: run, compare and sweep stop at the next
+     step boundary, keep the whole rows written so far in NAME.partial, terminate the FMUs
+     and remove their temporary folders (a second signal exits at once); other commands exit
+     at once
+  141  standard output was closed (e.g. `orchestrator info x.fmu | head`), no message
+Any error writing an output (a full disk, a FIFO whose reader has gone) is reported and exits
+with 1. An FMU that calls exit() is reported (exit code 1).
 
 Logging: -v shows progress information, -vv debug messages (including every FMU log message,
 with FMU debug logging switched on), -q only errors. RUST_LOG overrides both.";
@@ -172,7 +182,10 @@ pub struct RunArgs {
     #[command(flatten)]
     pub experiment: ExperimentArgs,
     /// CSV results file (header time,COMPONENT.VARIABLE,…; every output of every
-    /// component).
+    /// component). Written as FILE.partial and renamed to FILE when the run has reached its
+    /// stop time: a failed or interrupted run leaves FILE.partial (whole rows only) and no FILE.
+    /// A file already at FILE is removed first; a symbolic link there is refused (not written
+    /// through); a device or FIFO (/dev/null, /dev/stdout, a named pipe) is written directly.
     #[arg(long, short = 'o', value_name = "FILE", default_value = "results.csv")]
     pub output: PathBuf,
     /// Also write the run's timing as JSON: {"steps", "loop_s" (the stepping loop alone),
@@ -326,8 +339,40 @@ impl fmt::Display for UsageError {
 
 impl std::error::Error for UsageError {}
 
-/// The exit code for an error: 2 for usage errors, 1 otherwise.
+/// Standard output was closed by its reader (`orchestrator info x.fmu | head`): the command
+/// ends quietly with exit code 141, like a tool killed by SIGPIPE.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("standard output closed")]
+pub struct StdoutClosed;
+
+/// A failed write to standard output as an error: [`StdoutClosed`] for a closed pipe.
+pub fn stdout_error(e: std::io::Error) -> anyhow::Error {
+    if e.kind() == std::io::ErrorKind::BrokenPipe {
+        StdoutClosed.into()
+    } else {
+        anyhow::Error::new(e).context("cannot write to standard output")
+    }
+}
+
+/// Write `bytes` to standard output and flush it.
+fn to_stdout(bytes: &[u8]) -> Result<()> {
+    let mut out = std::io::stdout().lock();
+    out.write_all(bytes)
+        .and_then(|()| out.flush())
+        .map_err(stdout_error)
+}
+
+/// The exit code for an error: 141 when standard output was closed, 128 + the signal for an
+/// interruption, 2 for usage errors, 1 otherwise.
 pub fn exit_code(e: &anyhow::Error) -> u8 {
+    for cause in e.chain() {
+        if cause.downcast_ref::<StdoutClosed>().is_some() {
+            return 141;
+        }
+        if let Some(i) = cause.downcast_ref::<Interrupted>() {
+            return i.exit_code();
+        }
+    }
     for cause in e.chain() {
         if cause.downcast_ref::<UsageError>().is_some() {
             return 2;
@@ -348,19 +393,29 @@ pub fn exit_code(e: &anyhow::Error) -> u8 {
 
 /// Run a parsed command line.
 pub fn execute(cli: &Cli) -> Result<()> {
+    execute_command(cli)?;
+    std::io::stdout().flush().map_err(stdout_error)
+}
+
+fn execute_command(cli: &Cli) -> Result<()> {
     match &cli.command {
         Command::Run(a) => run(a).map(|_| ()),
-        Command::Info(a) => info(a, &mut std::io::stdout().lock()),
+        Command::Info(a) => {
+            let mut text = Vec::new();
+            info(a, &mut text)?;
+            to_stdout(&text)
+        }
         Command::Validate(a) => {
             let problems = validate(&a.path);
-            let mut out = std::io::stdout().lock();
+            let mut text = String::new();
             if problems.is_empty() {
-                writeln!(out, "{}: no problems found", a.path.display())?;
-                Ok(())
+                text.push_str(&format!("{}: no problems found\n", a.path.display()));
+                to_stdout(text.as_bytes())
             } else {
                 for p in &problems {
-                    writeln!(out, "problem: {p}")?;
+                    text.push_str(&format!("problem: {p}\n"));
                 }
+                to_stdout(text.as_bytes())?;
                 bail!(
                     "{}: {} problem{} found",
                     a.path.display(),
@@ -489,8 +544,15 @@ pub fn run(a: &RunArgs) -> Result<RunReport> {
     let exp = scenario.run_settings(&settings(&a.experiment))?;
     let every = output_every(a.experiment.output_interval, exp.step)?;
     let mut master = scenario.build(a.experiment.algorithm.into(), &overrides, debug_logging())?;
+    master.set_stop_flag(process::stop_flag());
     let mut csv = CsvWriter::create(&a.output, every)
         .with_context(|| format!("cannot write {}", a.output.display()))?;
+    let rows_at = csv.path().to_owned();
+    process::set_activity(format!(
+        "the simulation of {} (rows so far in {})",
+        a.path.display(),
+        rows_at.display()
+    ));
     let show_progress = progress_enabled();
     let mut progress = Progress::new("run", show_progress);
     log::info!(
@@ -507,6 +569,7 @@ pub fn run(a: &RunArgs) -> Result<RunReport> {
     } else {
         master.run(&exp, &mut [&mut csv])
     };
+    drop(csv);
     match result {
         Ok(summary) => {
             let total_time = started.elapsed();
@@ -539,8 +602,10 @@ pub fn run(a: &RunArgs) -> Result<RunReport> {
                     "total_s": total_time.as_secs_f64(),
                     "us_per_step": loop_s * 1e6 / summary.steps.max(1) as f64,
                 });
-                std::fs::write(path, serde_json::to_string_pretty(&json)? + "\n")
-                    .with_context(|| format!("cannot write {}", path.display()))?;
+                output::write_file(
+                    path,
+                    (serde_json::to_string_pretty(&json)? + "\n").as_bytes(),
+                )?;
             }
             Ok(RunReport {
                 output: a.output.clone(),
@@ -550,12 +615,25 @@ pub fn run(a: &RunArgs) -> Result<RunReport> {
                 total_time,
             })
         }
-        Err(e) => Err(anyhow::Error::new(e).context(format!(
-            "simulation of {} failed (results up to the failure are in {})",
-            a.path.display(),
-            a.output.display()
-        ))),
+        Err(e) => Err(run_error(e, &a.path.display().to_string(), &rows_at)),
     }
+}
+
+/// The error of a failed or stopped run of `what` whose rows are in `rows_at`.
+fn run_error(e: crate::master::MasterError, what: &str, rows_at: &Path) -> anyhow::Error {
+    if let crate::master::MasterError::Stopped { time } = e {
+        let signal = process::stop_signal().unwrap_or(Interrupted {
+            signal: libc::SIGINT,
+        });
+        return anyhow::Error::new(signal).context(format!(
+            "simulation of {what} stopped at t = {time} s; the rows up to then are in {}",
+            rows_at.display()
+        ));
+    }
+    anyhow::Error::new(e).context(format!(
+        "simulation of {what} failed (results up to the failure are in {})",
+        rows_at.display()
+    ))
 }
 
 fn debug_logging() -> bool {
@@ -646,7 +724,7 @@ pub fn info(a: &InfoArgs, out: &mut dyn Write) -> Result<()> {
                     Some(d) if d.is_empty() => "none".to_owned(),
                     Some(d) => d
                         .iter()
-                        .map(|&i| info.variables[i].name.as_str())
+                        .map(|&i| bounded(&info.variables[i].name))
                         .collect::<Vec<_>>()
                         .join(" "),
                 }
@@ -654,13 +732,13 @@ pub fn info(a: &InfoArgs, out: &mut dyn Write) -> Result<()> {
                 String::new()
             };
             [
-                v.name.clone(),
+                bounded(&v.name),
                 v.value_reference.to_string(),
                 base_type_name(v.base_type).to_owned(),
                 causality_name(v.causality).to_owned(),
                 format!("{:?}", v.variability).to_lowercase(),
-                v.start.as_ref().map(Value::to_string).unwrap_or_default(),
-                v.unit.clone().unwrap_or_default(),
+                bounded(&v.start.as_ref().map(Value::to_string).unwrap_or_default()),
+                bounded(&v.unit.clone().unwrap_or_default()),
                 deps,
             ]
         })
@@ -684,10 +762,12 @@ pub fn info(a: &InfoArgs, out: &mut dyn Write) -> Result<()> {
     let line = |cells: &[&str], out: &mut dyn Write| -> std::io::Result<()> {
         let mut s = String::new();
         for (i, (c, w)) in cells.iter().zip(&widths).enumerate() {
-            if i + 1 == cells.len() {
-                s.push_str(c);
-            } else {
-                s.push_str(&format!("{c:<w$}  "));
+            s.push_str(c);
+            if i + 1 < cells.len() {
+                // Padded by hand: a width argument is limited to u16::MAX (and a width taken
+                // from the data panicked with "Formatting argument out of range").
+                let pad = w.saturating_sub(c.chars().count()) + 2;
+                s.extend(std::iter::repeat_n(' ', pad));
             }
         }
         writeln!(out, "  {}", s.trim_end())
@@ -698,6 +778,20 @@ pub fn info(a: &InfoArgs, out: &mut dyn Write) -> Result<()> {
         line(&cells, out)?;
     }
     Ok(())
+}
+
+/// Longest text of a name (or start value, unit) that `info` shows whole.
+pub const SHOWN_NAME_CHARS: usize = 200;
+
+/// `name` itself if it has at most [`SHOWN_NAME_CHARS`] characters, else its beginning, `…`
+/// and its length: a 4 MB variable name is not echoed whole.
+pub fn bounded(name: &str) -> String {
+    let n = name.chars().count();
+    if n <= SHOWN_NAME_CHARS {
+        return name.to_owned();
+    }
+    let head: String = name.chars().take(SHOWN_NAME_CHARS - 40).collect();
+    format!("{head}… ({n} characters)")
 }
 
 /// Problems of one FMU: opening, the description (`fmi2::model_description::read::validate`),
@@ -877,14 +971,16 @@ pub fn compare(a: &CompareArgs) -> Result<CompareReport> {
         let spec = MetricsSpec::for_scenario(&scenario, &overrides, &a.plant, &a.controller);
         let mut master =
             scenario.build(a.experiment.algorithm.into(), &overrides, debug_logging())?;
+        master.set_stop_flag(process::stop_flag());
         let csv_path = a.out.join(format!("{label}.csv"));
         let mut csv = CsvWriter::create(&csv_path, every)
             .with_context(|| format!("cannot write {}", csv_path.display()))?;
+        let rows_at = csv.path().to_owned();
         let mut series = TimeSeries::new();
         let mut progress = Progress::new(label, progress_enabled() && on);
         let summary = master
             .run(&exp, &mut [&mut csv, &mut series, &mut progress])
-            .with_context(|| format!("{label}: simulation of {} failed", a.system.display()))?;
+            .map_err(|e| run_error(e, &format!("{} ({label})", a.system.display()), &rows_at))?;
         let mut m = metrics::compute(&series, &spec)?;
         m.wall_s = Some(summary.wall_time.as_secs_f64());
         m.wall_s_per_step = Some(summary.wall_time.as_secs_f64() / summary.steps.max(1) as f64);
@@ -914,8 +1010,10 @@ pub fn compare(a: &CompareArgs) -> Result<CompareReport> {
         "learning_on": runs[1].metrics,
     });
     let metrics_path = a.out.join("metrics.json");
-    std::fs::write(&metrics_path, serde_json::to_string_pretty(&json)? + "\n")
-        .with_context(|| format!("cannot write {}", metrics_path.display()))?;
+    output::write_file(
+        &metrics_path,
+        (serde_json::to_string_pretty(&json)? + "\n").as_bytes(),
+    )?;
     files.push(metrics_path);
     if !a.no_plots {
         let centres = network_file(&scenario, &user, &a.controller).and_then(|p| {
@@ -1063,6 +1161,7 @@ pub fn sweep(a: &SweepArgs) -> Result<SweepReport> {
         controller: a.controller.clone(),
         debug_logging: debug_logging(),
         progress: progress_enabled(),
+        stop: process::stop_flag(),
     };
     let selected = table
         .scenarios
@@ -1083,6 +1182,18 @@ pub fn sweep(a: &SweepArgs) -> Result<SweepReport> {
     let run_started = Instant::now();
     let outcomes = sweep::run_sweep(&scenario, &table, &opts)?;
     let run_time = run_started.elapsed();
+    if opts.stop.is_requested() {
+        let partial = sweep::write_incomplete_summary(&summary, &table.columns, &outcomes)?;
+        let signal = process::stop_signal().unwrap_or(Interrupted {
+            signal: libc::SIGINT,
+        });
+        return Err(anyhow::Error::new(signal).context(format!(
+            "sweep stopped after {} of {selected} scenario(s) (those stopped are failed); their \
+             summary is in {}",
+            outcomes.len(),
+            partial.display()
+        )));
+    }
     sweep::write_summary(&summary, &table.columns, &outcomes)?;
     let failed = outcomes.iter().filter(|o| o.result.is_err()).count();
     say!(
@@ -1149,8 +1260,7 @@ pub fn montecarlo(a: &MonteCarloArgs) -> Result<()> {
                 std::fs::create_dir_all(dir)
                     .with_context(|| format!("cannot create {}", dir.display()))?;
             }
-            std::fs::write(path, text)
-                .with_context(|| format!("cannot write {}", path.display()))?;
+            output::write_file(path, text.as_bytes())?;
             say!("wrote {} scenarios to {}", a.n, path.display())?;
         }
         None => {

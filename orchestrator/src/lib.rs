@@ -10,6 +10,9 @@
 //! | [`master`] | the fixed-step master of docs/design.md §5: [`build`](master::build) a system ([`SystemBuilder`](master::SystemBuilder)), [`schedule`](master::schedule) its stages (Gauss–Seidel ordered by feedthrough, algebraic loops reported; or Jacobi), [`run`](master::run) it ([`Master`](master::Master)); integer-step time |
 //! | [`observer`] | what watches a run ([`Observer`](observer::Observer)) |
 //! | [`results`] | the CSV writer and the in-memory [`TimeSeries`](results::TimeSeries) |
+//! | [`output`] | output files written as `NAME.partial` and renamed when complete, whole records only, never through a planted symbolic link |
+//! | [`stop`] | the flag that stops a run at its next step boundary |
+//! | [`process`] | the `orchestrator` process: SIGINT/SIGTERM, an FMU calling `exit()`, its temporary folders |
 //! | [`ssp`] | SSP 1.0 systems: read a `.ssp`/`.ssd`, [`pack_ssp`](ssp::pack_ssp) |
 //! | [`system`] | from a file (`.ssp`, `.ssd`, `.fmu`) to a [`Master`](master::Master): FMUs opened, bindings and `--param` overrides applied, experiment settled |
 //! | [`metrics`] | docs/design.md §6 metrics from full-resolution results |
@@ -56,9 +59,12 @@ pub mod master;
 pub mod metrics;
 pub mod mock;
 pub mod observer;
+pub mod output;
 pub mod plots;
+pub mod process;
 pub mod results;
 pub mod slave;
 pub mod ssp;
+pub mod stop;
 pub mod sweep;
 pub mod system;

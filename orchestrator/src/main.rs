@@ -4,6 +4,7 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use orchestrator::cli::{Cli, Command, execute, exit_code};
+use orchestrator::process;
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
@@ -25,19 +26,56 @@ fn main() -> ExitCode {
         logger.filter_module("fmu", log::LevelFilter::Error);
     }
     logger.parse_env("RUST_LOG").format_timestamp(None).init();
-    match execute(&cli) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) if is_broken_pipe(&e) => ExitCode::SUCCESS, // e.g. `orchestrator info x.fmu | head`
+    // Commands with a stepping loop stop at a step boundary on the first signal.
+    let graceful = matches!(
+        cli.command,
+        Command::Run(_) | Command::Compare(_) | Command::Sweep(_)
+    );
+    let session = match process::install(graceful) {
+        Ok(s) => Some(s),
         Err(e) => {
-            eprintln!("error: {e:#}");
-            ExitCode::from(exit_code(&e))
+            log::warn!("no signal handling or session folder: {e}");
+            None
+        }
+    };
+    process::set_activity("this command");
+    let result = execute(&cli);
+    // Removes the session folder (FMUs extracted by the command are already gone with it).
+    drop(session);
+    match result {
+        Ok(()) => match process::stop_signal() {
+            // The signal came after the last step: the results are complete, but the run was
+            // asked to stop, and says so.
+            Some(i) => {
+                eprintln!("orchestrator: {i} after the command had completed");
+                ExitCode::from(i.exit_code())
+            }
+            None => ExitCode::SUCCESS,
+        },
+        Err(e) => {
+            let code = exit_code(&e);
+            if code != 141 {
+                // 141: standard output closed (`orchestrator info x.fmu | head`): quietly.
+                eprintln!("error: {}", message(&e));
+            }
+            ExitCode::from(code)
         }
     }
 }
 
-fn is_broken_pipe(e: &anyhow::Error) -> bool {
-    e.chain().any(|c| {
-        c.downcast_ref::<std::io::Error>()
-            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
-    })
+/// The error and its causes, `: `-separated like `{:#}`, without a cause whose text the message
+/// already holds (many errors print their source in their own message).
+fn message(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if out.contains(&text) {
+            continue;
+        }
+        if !out.is_empty() {
+            out.push_str(": ");
+        }
+        out.push_str(&text);
+    }
+    out
 }

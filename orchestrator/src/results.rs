@@ -6,102 +6,165 @@
 //! gives back the same bits). [`write_f64`] produces exactly that text, several times faster
 //! than the formatting machinery (Ryū), so writing every step costs little next to the FMUs.
 
-use std::fs::File;
-use std::io::{self, BufWriter, Write};
+use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 
 use crate::observer::{Column, Grid, Observer, wanted_every};
+use crate::output::OutputFile;
+
+/// Rows are collected into a buffer of about this size and written in one `write` of whole
+/// lines.
+const BUFFER_BYTES: usize = 1 << 16;
+
+/// Where a [`CsvWriter`] puts its rows: any [`Write`] (rows written with `write_all`, flushed at
+/// the end), or an [`OutputFile`] (whole rows, cut back on a failed write, renamed to its name
+/// when the run completed).
+pub trait RowSink {
+    /// Write whole rows (`\n`-terminated lines).
+    fn write_rows(&mut self, rows: &[u8]) -> io::Result<()>;
+    /// The last row has been written; `complete`: the run reached t_end.
+    fn end(&mut self, complete: bool) -> io::Result<()>;
+}
+
+impl<W: Write> RowSink for W {
+    fn write_rows(&mut self, rows: &[u8]) -> io::Result<()> {
+        self.write_all(rows)
+    }
+
+    fn end(&mut self, _complete: bool) -> io::Result<()> {
+        self.flush()
+    }
+}
+
+impl RowSink for OutputFile {
+    fn write_rows(&mut self, rows: &[u8]) -> io::Result<()> {
+        self.write_records(rows)
+    }
+
+    fn end(&mut self, complete: bool) -> io::Result<()> {
+        if complete {
+            self.commit()?;
+        }
+        Ok(())
+    }
+}
 
 /// Writes results as CSV, every `interval` communication steps and always at t_end.
 ///
-/// Buffered; flushed by [`Observer::finish`] (which the master calls on success and on failure,
-/// so rows written before an error are kept) and on drop.
-pub struct CsvWriter<W: Write> {
-    out: W,
+/// Rows are buffered and written whole (one `write` of complete lines at a time), so a file
+/// never ends in a torn row; the buffer is written by [`Observer::finish`] (which the master
+/// calls on success and on failure, so rows recorded before an error are kept) and on drop.
+/// With [`create`](CsvWriter::create), the file is `NAME.partial` until the row at t_end has
+/// been written, then renamed to `NAME` (see [`crate::output`]).
+pub struct CsvWriter<W: RowSink> {
+    out: Option<W>,
     interval: u64,
     steps: u64,
-    /// One row of text, reused (no allocation per row once it has grown).
-    line: Vec<u8>,
+    /// Whole rows not yet written (no allocation per row once it has grown).
+    buffer: Vec<u8>,
+    /// Whether the row at t_end was recorded.
+    complete: bool,
 }
 
-impl CsvWriter<BufWriter<File>> {
-    /// Create `path` (replacing a regular file there, truncating anything else), creating its
-    /// parent directories.
+impl CsvWriter<OutputFile> {
+    /// Create the results file `path` (see [`OutputFile::create`]: written as `path.partial`
+    /// and renamed when the run completes; a file already at `path` is removed; a symbolic link
+    /// refused; a device or FIFO written as a stream), creating its parent directories.
     pub fn create(path: &Path, interval: u64) -> io::Result<Self> {
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir)?;
-        }
-        // A regular file is replaced by a new one rather than truncated. Truncating waits for
-        // the writeback the last run's close started, and ext4 flushes a truncated and
-        // rewritten file when it is closed (auto_da_alloc): overwriting the 25 s CSV took
-        // 12 ms of a 43 ms `run` on the 2-vCPU VM (1 ms of it after the loop, 2 ms in it).
-        // A symlink is written through and a device or FIFO opened as it is; if the removal
-        // fails, `File::create` truncates as before.
-        if std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_file()) {
-            let _ = std::fs::remove_file(path);
-        }
-        let file = File::create(path).map_err(|e| {
-            io::Error::new(e.kind(), format!("cannot create {}: {e}", path.display()))
-        })?;
-        Ok(CsvWriter::new(
-            BufWriter::with_capacity(1 << 16, file),
-            interval,
-        ))
+        Ok(CsvWriter::new(OutputFile::create(path)?, interval))
+    }
+
+    /// Where the rows are now: `NAME.partial` while the run has not completed, then `NAME`.
+    pub fn path(&self) -> &Path {
+        self.out.as_ref().expect("present until into_inner").path()
     }
 }
 
-impl<W: Write> CsvWriter<W> {
+impl<W: RowSink> CsvWriter<W> {
     /// Write to `out`, one row every `interval` steps (at least 1).
     pub fn new(out: W, interval: u64) -> Self {
         CsvWriter {
-            out,
+            out: Some(out),
             interval: interval.max(1),
             steps: 0,
-            line: Vec::with_capacity(512),
+            buffer: Vec::with_capacity(BUFFER_BYTES + 1024),
+            complete: false,
         }
     }
 
-    /// The underlying writer.
-    pub fn into_inner(self) -> W {
-        self.out
+    /// The underlying writer (the buffered rows written first, errors ignored).
+    pub fn into_inner(mut self) -> W {
+        let _ = self.write_buffer();
+        self.out.take().expect("present until into_inner")
+    }
+
+    fn write_buffer(&mut self) -> io::Result<()> {
+        if self.buffer.is_empty() {
+            return Ok(());
+        }
+        let result = match self.out.as_mut() {
+            Some(out) => out.write_rows(&self.buffer),
+            None => Ok(()),
+        };
+        self.buffer.clear();
+        result
     }
 }
 
-impl<W: Write> Observer for CsvWriter<W> {
+impl<W: RowSink> Drop for CsvWriter<W> {
+    fn drop(&mut self) {
+        let _ = self.write_buffer();
+    }
+}
+
+impl<W: RowSink> Observer for CsvWriter<W> {
     fn start(&mut self, columns: &[Column], grid: &Grid) -> io::Result<()> {
         self.steps = grid.steps;
-        self.out.write_all(b"time")?;
+        self.complete = false;
+        self.buffer.extend_from_slice(b"time");
         for c in columns {
-            write!(self.out, ",{}", c.label())?;
+            self.buffer.push(b',');
+            self.buffer.extend_from_slice(c.label().as_bytes());
         }
-        self.out.write_all(b"\n")
+        self.buffer.push(b'\n');
+        Ok(())
     }
 
     fn wants(&self, k: u64) -> bool {
         wanted_every(k, self.interval, self.steps)
     }
 
-    fn record(&mut self, _k: u64, time: f64, values: &[f64]) -> io::Result<()> {
-        self.write_row(time, values)
+    fn record(&mut self, k: u64, time: f64, values: &[f64]) -> io::Result<()> {
+        self.write_row(time, values);
+        if k == self.steps {
+            self.complete = true;
+        }
+        if self.buffer.len() >= BUFFER_BYTES {
+            self.write_buffer()?;
+        }
+        Ok(())
     }
 
     fn finish(&mut self) -> io::Result<()> {
-        self.out.flush()
+        self.write_buffer()?;
+        let complete = self.complete;
+        match self.out.as_mut() {
+            Some(out) => out.end(complete),
+            None => Ok(()),
+        }
     }
 }
 
-impl<W: Write> CsvWriter<W> {
-    /// Write one row: `time`, then `values`.
-    fn write_row(&mut self, time: f64, values: &[f64]) -> io::Result<()> {
-        let line = &mut self.line;
-        line.clear();
+impl<W: RowSink> CsvWriter<W> {
+    /// Append one row to the buffer: `time`, then `values`.
+    fn write_row(&mut self, time: f64, values: &[f64]) {
+        let line = &mut self.buffer;
         write_f64(line, time);
         for &v in values {
             line.push(b',');
             write_f64(line, v);
         }
         line.push(b'\n');
-        self.out.write_all(line)
     }
 }
 
@@ -328,27 +391,30 @@ impl Observer for TimeSeries {
 mod tests {
     use super::*;
 
-    fn write_one_row(path: &Path) {
-        let mut w = CsvWriter::create(path, 1).unwrap();
+    fn write_rows(path: &Path, rows: u64) -> io::Result<()> {
+        let mut w = CsvWriter::create(path, 1)?;
         let grid = Grid {
             start: 0.0,
-            step: 1.0,
-            steps: 0,
+            step: 0.5,
+            steps: rows - 1,
         };
-        w.start(&[], &grid).unwrap();
-        w.record(0, 0.5, &[]).unwrap();
-        w.finish().unwrap();
+        w.start(&[], &grid)?;
+        for k in 0..rows {
+            w.record(k, grid.time(k), &[])?;
+        }
+        w.finish()
     }
 
     /// An existing results file is replaced (a new file, nothing of the old one left); a
-    /// symlink is written through and stays a link; a device is written, not removed.
+    /// symlink is refused and its target left alone (it used to be written through); a device
+    /// is written, not removed.
     #[test]
-    fn create_replaces_a_file_writes_through_a_link_and_keeps_a_device() {
+    fn create_replaces_a_file_refuses_a_link_and_keeps_a_device() {
         let dir = tempfile::tempdir().unwrap();
         let file = dir.path().join("r.csv");
         std::fs::write(&file, "old results, longer than the new ones\n".repeat(100)).unwrap();
-        write_one_row(&file);
-        assert_eq!(std::fs::read_to_string(&file).unwrap(), "time\n0.5\n");
+        write_rows(&file, 1).unwrap();
+        assert_eq!(std::fs::read_to_string(&file).unwrap(), "time\n0.0\n");
         #[cfg(unix)]
         {
             use std::os::unix::fs::FileTypeExt;
@@ -356,17 +422,18 @@ mod tests {
             std::fs::write(&target, "old\n").unwrap();
             let link = dir.path().join("link.csv");
             std::os::unix::fs::symlink(&target, &link).unwrap();
-            write_one_row(&link);
+            let e = write_rows(&link, 1).unwrap_err();
+            assert!(e.to_string().contains("symbolic link"), "{e}");
             assert!(
                 std::fs::symlink_metadata(&link)
                     .unwrap()
                     .file_type()
                     .is_symlink()
             );
-            assert_eq!(std::fs::read_to_string(&target).unwrap(), "time\n0.5\n");
+            assert_eq!(std::fs::read_to_string(&target).unwrap(), "old\n");
             let null = Path::new("/dev/null");
             if null.exists() {
-                write_one_row(null);
+                write_rows(null, 1).unwrap();
                 assert!(
                     std::fs::metadata(null)
                         .unwrap()
@@ -375,6 +442,80 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// A run that did not reach t_end leaves `NAME.partial` with whole rows, no `NAME`.
+    #[test]
+    fn an_incomplete_run_stays_partial() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("r.csv");
+        let mut w = CsvWriter::create(&file, 1).unwrap();
+        let grid = Grid {
+            start: 0.0,
+            step: 0.5,
+            steps: 10,
+        };
+        w.start(&[], &grid).unwrap();
+        for k in 0..4 {
+            w.record(k, grid.time(k), &[]).unwrap();
+        }
+        w.finish().unwrap();
+        drop(w);
+        assert!(!file.exists());
+        let text = std::fs::read_to_string(crate::output::partial_path(&file)).unwrap();
+        assert_eq!(text, "time\n0.0\n0.5\n1.0\n1.5\n");
+    }
+
+    /// A write that fails part-way (the file size limit) leaves only whole rows: every row that
+    /// still fits, none torn. Run in a child process with RLIMIT_FSIZE set and SIGXFSZ ignored.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn a_file_size_limit_leaves_whole_rows() {
+        const LIMIT: u64 = 100_003; // not at a row boundary
+        if std::env::var_os("CSV_FSIZE_CHILD").is_some() {
+            let path = PathBuf::from(std::env::var_os("CSV_FSIZE_CHILD").unwrap());
+            // SAFETY: plain libc calls in a single-purpose child process.
+            unsafe {
+                libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
+                let lim = libc::rlimit {
+                    rlim_cur: LIMIT,
+                    rlim_max: LIMIT,
+                };
+                assert_eq!(libc::setrlimit(libc::RLIMIT_FSIZE, &lim), 0);
+            }
+            let e = write_rows(&path, 100_000).unwrap_err();
+            assert!(e.to_string().contains("too large"), "{e}");
+            return;
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("r.csv");
+        let out = std::process::Command::new(std::env::current_exe().unwrap())
+            .args([
+                "--exact",
+                "results::tests::a_file_size_limit_leaves_whole_rows",
+                "--nocapture",
+            ])
+            .env("CSV_FSIZE_CHILD", &file)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{out:?}");
+        let text = std::fs::read_to_string(crate::output::partial_path(&file)).unwrap();
+        assert!(
+            text.ends_with('\n'),
+            "torn last row: {:?}",
+            &text[text.len() - 20..]
+        );
+        let rows = text.lines().count() as u64 - 1;
+        // Rows are "k*0.5\n" (3 to 9 bytes): all that fit below the limit are there.
+        assert!(
+            text.len() as u64 <= LIMIT && text.len() as u64 > LIMIT - 10,
+            "{}",
+            text.len()
+        );
+        for (k, line) in text.lines().skip(1).enumerate() {
+            assert_eq!(line.parse::<f64>().unwrap(), k as f64 * 0.5);
+        }
+        assert!(rows > 10_000, "{rows}");
     }
 
     fn same_as_debug(x: f64) {

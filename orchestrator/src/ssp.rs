@@ -944,11 +944,10 @@ pub fn pack_ssp(ssd: &Path, fmus: &[PathBuf], out: &Path) -> Result<PackReport, 
         entries.push((c.name.clone(), chosen, entry));
     }
     let rewritten = rewrite_sources(&text, &sys, &entries)?;
-    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        fs::create_dir_all(dir).map_err(io_err(dir))?;
-    }
-    let file = File::create(out).map_err(io_err(out))?;
-    let mut zip = zip::ZipWriter::new(io::BufWriter::new(file));
+    // Packed in memory (the FMUs are a few MB), then written as an output file (see
+    // crate::output): a write error is one message, not the Debug dump of a ZipWriter dropped
+    // with a failing file, and no symbolic link at `out` is written through.
+    let mut zip = zip::ZipWriter::new(io::Cursor::new(Vec::new()));
     let zerr = |e: zip::result::ZipError| SspError::Zip {
         path: out.to_owned(),
         message: e.to_string(),
@@ -969,7 +968,8 @@ pub fn pack_ssp(ssd: &Path, fmus: &[PathBuf], out: &Path) -> Result<PackReport, 
         let mut f = File::open(fmu).map_err(io_err(fmu))?;
         io::copy(&mut f, &mut zip).map_err(io_err(fmu))?;
     }
-    zip.finish().map_err(zerr)?.flush().map_err(io_err(out))?;
+    let bytes = zip.finish().map_err(zerr)?.into_inner();
+    crate::output::write_file(out, &bytes).map_err(io_err(out))?;
     Ok(PackReport {
         output: out.to_owned(),
         fmus: entries,

@@ -38,8 +38,10 @@ use fmi2::model_description::BaseType;
 use crate::master::{Algorithm, Master, RunSettings};
 use crate::metrics::{self, Metrics, MetricsSpec};
 use crate::observer::Observer;
+use crate::output::OutputFile;
 use crate::results::{CsvWriter, TimeSeries, write_f64};
 use crate::slave::Value;
+use crate::stop::StopFlag;
 use crate::system::{LoadedSystem, ParamOverride};
 
 /// The column of the scenario table that names each scenario.
@@ -312,6 +314,10 @@ pub struct SweepOptions {
     pub debug_logging: bool,
     /// Draw a progress bar on stderr.
     pub progress: bool,
+    /// When raised, running scenarios stop at their next step boundary (failed, "stopped at
+    /// t = …") and no further scenario starts; [`run_sweep`] returns the outcomes of those that
+    /// ran.
+    pub stop: StopFlag,
 }
 
 /// What became of one scenario.
@@ -414,6 +420,7 @@ fn run_one(
         );
     }
     let m = master.as_mut().expect("built above");
+    m.set_stop_flag(opts.stop.clone());
     m.clear_run_start_values(); // a scenario that failed before its run may have left some
     for (col, value) in values {
         m.set_start(&col.component, &col.variable, value)
@@ -549,6 +556,9 @@ pub fn run_sweep(
     pool.broadcast(|_| {
         let mut master: Option<Master> = None;
         loop {
+            if opts.stop.is_requested() {
+                break;
+            }
             let i = next.fetch_add(1, Ordering::Relaxed);
             let Some(row) = selected.get(i) else { break };
             let started = Instant::now();
@@ -581,14 +591,15 @@ pub fn run_sweep(
         }
     });
     bar.finish_and_clear();
-    Ok(slots
+    let outcomes: Vec<Outcome> = slots
         .into_iter()
-        .map(|s| {
-            s.into_inner()
-                .unwrap_or_else(|e| e.into_inner())
-                .expect("every selected scenario was run")
-        })
-        .collect())
+        .filter_map(|s| s.into_inner().unwrap_or_else(|e| e.into_inner()))
+        .collect();
+    assert!(
+        outcomes.len() == selected.len() || opts.stop.is_requested(),
+        "every selected scenario was run"
+    );
+    Ok(outcomes)
 }
 
 /// The summary header for a table with these parameter `columns`.
@@ -631,23 +642,55 @@ pub fn summary_record(o: &Outcome) -> Vec<String> {
 }
 
 /// Write the summary of `outcomes` (in their order) for a table with these parameter
-/// `columns` to `path`, creating its folder.
+/// `columns` to `path`, creating its folder (see [`crate::output`]: never through a symbolic
+/// link).
 pub fn write_summary(
     path: &Path,
     columns: &[String],
     outcomes: &[Outcome],
 ) -> Result<(), SweepError> {
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(io_error(dir))?;
-    }
-    let mut w = csv::Writer::from_path(path).map_err(|e| csv_io(path, e))?;
+    write_summary_file(path, columns, outcomes, true).map(|_| ())
+}
+
+/// [`write_summary`] for a sweep that did not run every scenario: left as `path.partial`
+/// (returned), so that it is not mistaken for the whole sweep's summary.
+pub fn write_incomplete_summary(
+    path: &Path,
+    columns: &[String],
+    outcomes: &[Outcome],
+) -> Result<PathBuf, SweepError> {
+    write_summary_file(path, columns, outcomes, false)
+}
+
+fn write_summary_file(
+    path: &Path,
+    columns: &[String],
+    outcomes: &[Outcome],
+    complete: bool,
+) -> Result<PathBuf, SweepError> {
+    let mut w = csv::Writer::from_writer(Vec::new());
     w.write_record(summary_header(columns))
         .map_err(|e| csv_io(path, e))?;
     for o in outcomes {
         w.write_record(summary_record(o))
             .map_err(|e| csv_io(path, e))?;
     }
-    w.flush().map_err(io_error(path))
+    let bytes = w.into_inner().map_err(|e| SweepError::Io {
+        path: path.to_owned(),
+        source: std::io::Error::other(e.to_string()),
+    })?;
+    write_output(path, &bytes, complete)
+}
+
+/// Write `bytes` to the output `path`, committed (renamed to `path`) if `complete`.
+fn write_output(path: &Path, bytes: &[u8], complete: bool) -> Result<PathBuf, SweepError> {
+    let mut out = OutputFile::create(path).map_err(io_error(path))?;
+    out.write_records(bytes).map_err(io_error(path))?;
+    if complete {
+        out.commit().map_err(io_error(path))
+    } else {
+        Ok(out.path().to_owned())
+    }
 }
 
 /// What [`merge`] joined.
@@ -784,10 +827,7 @@ pub fn merge(
             }
         }
     }
-    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(io_error(dir))?;
-    }
-    let mut w = csv::Writer::from_path(out).map_err(|e| csv_io(out, e))?;
+    let mut w = csv::Writer::from_writer(Vec::new());
     w.write_record(header.as_ref().expect("one input read"))
         .map_err(|e| csv_io(out, e))?;
     let mut failed = 0;
@@ -797,7 +837,11 @@ pub fn merge(
         }
         w.write_record(r).map_err(|e| csv_io(out, e))?;
     }
-    w.flush().map_err(io_error(out))?;
+    let bytes = w.into_inner().map_err(|e| SweepError::Io {
+        path: out.to_owned(),
+        source: std::io::Error::other(e.to_string()),
+    })?;
+    write_output(out, &bytes, true)?;
     Ok(MergeReport {
         scenarios: rows.len(),
         failed,

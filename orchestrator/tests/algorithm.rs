@@ -293,7 +293,9 @@ fn a_failure_mid_run_names_component_function_time_status_and_keeps_rows() {
         other => panic!("unexpected {other}"),
     }
     drop(writer);
-    let text = std::fs::read_to_string(&csv).unwrap();
+    // The run did not complete: the rows are in out.csv.partial, and no out.csv.
+    assert!(!csv.exists());
+    let text = std::fs::read_to_string(orchestrator::output::partial_path(&csv)).unwrap();
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines[0], "time,plant.x,ctrl.u");
     // Rows k = 0..=5 were recorded (row 5 before the failing step at t = 0.5).
@@ -500,7 +502,11 @@ fn the_csv_writer_keeps_the_rows_before_a_failure_and_reports_write_errors() {
         .run(&exp, &mut [&mut w])
         .unwrap_err();
     assert!(e.to_string().contains("fmi2DoStep"), "{e}");
-    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(
+        !csv.exists(),
+        "an incomplete run is not under the final name"
+    );
+    let text = std::fs::read_to_string(orchestrator::output::partial_path(&csv)).unwrap();
     assert_eq!(text.lines().count(), 1 + 2501, "rows k = 0 … 2500");
     assert!(text.lines().last().unwrap().starts_with("2.5,"));
     // A device that is full: the write error comes back from the run.

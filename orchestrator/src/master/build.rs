@@ -278,6 +278,7 @@ impl SystemBuilder {
             run_start_values: Vec::new(),
             ran: false,
             last_time: 0.0,
+            stop: Default::default(),
         })
     }
 

@@ -18,6 +18,7 @@ use super::MasterError;
 use super::build::Component;
 use crate::observer::{Grid, Observer};
 use crate::slave::{Slave, SlaveError, SlaveResult};
+use crate::stop::StopFlag;
 
 /// The typed values of a communication point, one region per batch.
 #[derive(Debug, Default)]
@@ -275,9 +276,13 @@ impl Exchange {
         cs: &mut [Component],
         grid: &Grid,
         observers: &mut [&mut dyn Observer],
+        stop: &StopFlag,
     ) -> Result<(), MasterError> {
         for k in 0..grid.steps {
             let t = grid.time(k);
+            if stop.is_requested() {
+                return Err(MasterError::Stopped { time: t });
+            }
             self.communicate(cs, k, t, observers)?;
             for c in 0..cs.len() {
                 cs[c].slave.do_step(t, grid.step).map_err(fail(cs, c, t))?;

@@ -186,12 +186,26 @@ pub enum MasterError {
         /// The failed call.
         error: SlaveError,
     },
-    /// An observer could not write.
+    /// An observer could not write. (Not a `source`: the message already holds it, and a
+    /// chain would print it twice.)
     #[error("writing results: {0}")]
-    Observer(#[from] std::io::Error),
+    Observer(std::io::Error),
+    /// The run was asked to stop (a [`StopFlag`](crate::stop::StopFlag) raised, e.g. by
+    /// SIGINT) and stopped before the step from `time`; the slaves were terminated.
+    #[error("stopped at t = {time:?} s before the end of the run")]
+    Stopped {
+        /// The communication point the run stopped at (rows before it were recorded).
+        time: f64,
+    },
     /// [`Master::run`] was called again without [`Master::reset`] in between.
     #[error("this system has already run: reset it (fmi2Reset) before running it again")]
     AlreadyRun,
+}
+
+impl From<std::io::Error> for MasterError {
+    fn from(e: std::io::Error) -> Self {
+        MasterError::Observer(e)
+    }
 }
 
 /// A variable of a component, resolved to indices.

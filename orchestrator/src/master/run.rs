@@ -11,6 +11,7 @@ use super::exchange::{Exchange, fail};
 use super::{Algorithm, MasterError, RunSettings};
 use crate::observer::{Column, Grid, Observer};
 use crate::slave::Value;
+use crate::stop::StopFlag;
 
 /// What a finished run reports.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -48,6 +49,8 @@ pub struct Master {
     pub(super) ran: bool,
     /// The time the slaves were last at (for an error of `reset`).
     pub(super) last_time: f64,
+    /// Checked once per communication step (see [`Master::set_stop_flag`]).
+    pub(super) stop: StopFlag,
 }
 
 impl fmt::Debug for Master {
@@ -131,6 +134,13 @@ impl Master {
     /// Drop the start values given with [`set_start`](Self::set_start) since the last reset.
     pub fn clear_run_start_values(&mut self) {
         self.run_start_values.clear();
+    }
+
+    /// Watch `flag` during runs: when it is raised, the run stops at the next communication
+    /// step boundary (rows before it recorded and finished), terminates the slaves and returns
+    /// [`MasterError::Stopped`].
+    pub fn set_stop_flag(&mut self, flag: StopFlag) {
+        self.stop = flag;
     }
 
     /// Whether the master has run (initialized its slaves) since it was built or reset.
@@ -238,7 +248,16 @@ impl Master {
                 .map_err(fail(cs, c, t0))?;
         }
         let loop_started = Instant::now();
-        self.exchange.steps(cs, grid, observers)?;
+        if let Err(e) = self.exchange.steps(cs, grid, observers, &self.stop) {
+            if let MasterError::Stopped { time } = e {
+                // Asked to stop: leave the slaves terminated, as after a whole run.
+                self.last_time = time;
+                for c in cs.iter_mut() {
+                    let _ = c.slave.terminate();
+                }
+            }
+            return Err(e);
+        }
         let loop_time = loop_started.elapsed();
         self.last_time = t_end;
         for c in 0..cs.len() {

@@ -1,0 +1,184 @@
+//! The `orchestrator` process (not the library): what it does on SIGINT and SIGTERM, when an
+//! FMU calls `exit()`, and where FMUs are extracted.
+//!
+//! - Every temporary folder of the process (each extracted `.fmu`, an extracted `.ssp`) is
+//!   created inside one session folder, `$TMPDIR/orchestrator-XXXXXX`, removed by the
+//!   [`Session`] guard when `main` returns or unwinds from a panic, and by every exit path below.
+//!   (The FMUs run in-process: an FMU that crashes the process with SIGSEGV or `abort()` leaves
+//!   the session folder behind.)
+//! - A first SIGINT or SIGTERM during `run`, `compare` or `sweep` raises the [`StopFlag`]: the
+//!   run stops at the next communication-step boundary, its whole rows are written, the FMUs
+//!   are terminated and freed, the folders removed, and the process exits with 128 + the signal
+//!   number (130, 143) and a message. A second signal (or the first, for the other commands)
+//!   removes the session folder and exits at once with the same code.
+//! - An FMU that calls `exit()` while a command runs (which would end the process with the
+//!   FMU's status, often 0, and no word) is caught by an `atexit` handler: it says so, removes
+//!   the session folder and exits with code 1; rows written so far are in `NAME.partial`.
+//! - SIGXFSZ is ignored, so that writing past the file size limit is an error (`File too
+//!   large`) reported like any other instead of a silent kill. SIGPIPE is ignored by the Rust
+//!   runtime: writing to a closed pipe is an error too (see `main.rs`).
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
+use std::sync::{Mutex, OnceLock};
+
+use crate::stop::StopFlag;
+
+/// The process's session: its temporary folder and stop flag.
+struct SessionState {
+    dir: Option<PathBuf>,
+    stop: StopFlag,
+}
+
+static SESSION: OnceLock<SessionState> = OnceLock::new();
+/// The signal that raised the stop flag (0: none).
+static SIGNAL: AtomicI32 = AtomicI32::new(0);
+/// What the process is doing, for the message of an FMU's `exit()` (None: nothing to report,
+/// e.g. `main` has returned).
+static ACTIVITY: Mutex<Option<String>> = Mutex::new(None);
+static ACTIVE: AtomicBool = AtomicBool::new(false);
+
+/// The guard of the session folder: removes it on drop. Made by [`install`].
+#[derive(Debug)]
+pub struct Session {
+    _private: (),
+}
+
+impl Drop for Session {
+    fn drop(&mut self) {
+        ACTIVE.store(false, Ordering::SeqCst);
+        remove_session_dir();
+    }
+}
+
+/// The error of a command that stopped because of a signal (exit code 128 + `signal`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("interrupted by {}", signal_name(*signal))]
+pub struct Interrupted {
+    /// The signal number (SIGINT 2, SIGTERM 15).
+    pub signal: i32,
+}
+
+impl Interrupted {
+    /// 128 + the signal number, the shell's convention.
+    pub fn exit_code(&self) -> u8 {
+        u8::try_from(128 + self.signal).unwrap_or(1)
+    }
+}
+
+/// `SIGINT`, `SIGTERM`, or `signal N`.
+pub fn signal_name(signal: i32) -> String {
+    match signal {
+        libc::SIGINT => "SIGINT".into(),
+        libc::SIGTERM => "SIGTERM".into(),
+        n => format!("signal {n}"),
+    }
+}
+
+/// Set the process up (once, from `main`): the session folder as the default temporary
+/// folder, SIGXFSZ ignored, the SIGINT/SIGTERM thread (`graceful`: the first signal stops the
+/// run at a step boundary; otherwise it exits at once), the `exit()` handler. On an error
+/// (no session folder, no signal thread) the caller goes on without them; the folder made
+/// so far is removed.
+pub fn install(graceful: bool) -> std::io::Result<Session> {
+    let dir = tempfile::Builder::new()
+        .prefix("orchestrator-")
+        .tempdir()?
+        .keep();
+    // Every tempfile::tempdir() after this (FMU and SSP extraction) goes inside the session.
+    let dir = match tempfile::env::override_temp_dir(&dir) {
+        Ok(()) => Some(dir),
+        Err(_) => {
+            let _ = std::fs::remove_dir(&dir);
+            None
+        }
+    };
+    let session = Session { _private: () };
+    let state = SESSION.get_or_init(|| SessionState {
+        dir,
+        stop: StopFlag::new(),
+    });
+    // SAFETY: setting a signal's disposition to "ignore" and registering an atexit handler
+    // (a plain `extern "C" fn`) at start-up.
+    unsafe {
+        libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
+        libc::atexit(on_exit);
+    }
+    let mut signals = signal_hook::iterator::Signals::new([libc::SIGINT, libc::SIGTERM])?;
+    let stop = state.stop.clone();
+    std::thread::Builder::new()
+        .name("signals".into())
+        .spawn(move || {
+            for (n, signal) in signals.forever().enumerate() {
+                let name = signal_name(signal);
+                if n == 0 && graceful {
+                    SIGNAL.store(signal, Ordering::SeqCst);
+                    stop.request();
+                    eprintln!(
+                        "orchestrator: {name}: stopping at the next step boundary (again to \
+                         exit at once)"
+                    );
+                } else {
+                    eprintln!("orchestrator: {name}: exiting at once");
+                    exit_now(128 + signal);
+                }
+            }
+        })?;
+    ACTIVE.store(true, Ordering::SeqCst);
+    Ok(session)
+}
+
+/// The process's stop flag (a flag nothing raises when [`install`] was not called, as in
+/// tests calling the library).
+pub fn stop_flag() -> StopFlag {
+    SESSION.get().map_or_else(StopFlag::new, |s| s.stop.clone())
+}
+
+/// The signal that asked the process to stop, if one did.
+pub fn stop_signal() -> Option<Interrupted> {
+    match SIGNAL.load(Ordering::SeqCst) {
+        0 => None,
+        signal => Some(Interrupted { signal }),
+    }
+}
+
+/// The session folder, if there is one.
+pub fn session_dir() -> Option<&'static Path> {
+    SESSION.get().and_then(|s| s.dir.as_deref())
+}
+
+/// Say what the process is doing ("the simulation of X (rows so far in Y)"), for the message
+/// if an FMU calls `exit()` during it.
+pub fn set_activity(what: impl Into<String>) {
+    let mut a = ACTIVITY.lock().unwrap_or_else(|e| e.into_inner());
+    *a = Some(what.into());
+}
+
+fn remove_session_dir() {
+    if let Some(dir) = session_dir() {
+        let _ = std::fs::remove_dir_all(dir);
+    }
+}
+
+/// Remove the session folder and end the process with `code` at once (no unwinding, no atexit
+/// handlers: the thread that runs the FMUs may be stuck in one).
+fn exit_now(code: i32) -> ! {
+    remove_session_dir();
+    // SAFETY: _exit ends the process; nothing runs after it.
+    unsafe { libc::_exit(code) }
+}
+
+/// The `atexit` handler: runs when something calls `exit()`, which the orchestrator itself
+/// never does while a command runs (`main` returns, and [`Session`]'s drop clears `ACTIVE`
+/// first), so it was an FMU.
+extern "C" fn on_exit() {
+    if !ACTIVE.load(Ordering::SeqCst) {
+        return;
+    }
+    let what = match ACTIVITY.try_lock() {
+        Ok(a) => a.clone().unwrap_or_else(|| "the command".into()),
+        Err(_) => "the command".into(),
+    };
+    eprintln!("error: an FMU called exit() during {what}; the results are incomplete");
+    exit_now(1);
+}
