@@ -75,7 +75,11 @@ Summary (one row per scenario, in table order):
 
 Exit codes: 0 every scenario ok; 1 at least one failed (the summary is written; a failing
 scenario does not stop the others), or a file could not be read; 2 usage error (bad flag, a
-malformed table, a column that is not a settable variable), found before anything runs.
+malformed table, a column that is not a settable variable), found before anything runs;
+130/143 interrupted by SIGINT/SIGTERM: running scenarios stop at their next step boundary
+(failed, \"stopped at t = …\"), no other starts, and the summary of those run is left as
+DIR/summary.csv.partial (never DIR/summary.csv). Every output (summary.csv, NAME.csv) is
+written as NAME.partial and renamed when complete; a symbolic link at its name is refused.
 
 Clusters: run shard K of N per job (Slurm: --shard $SLURM_ARRAY_TASK_ID/N with
 #SBATCH --array=1-N; Kubernetes indexed Job: --shard $((JOB_COMPLETION_INDEX + 1))/N), then

@@ -633,11 +633,14 @@ fn an_fmu_failure_stops_the_run_and_keeps_the_rows_written() {
             "last log messages",
         ],
     );
+    // The run did not complete: its rows are in out.csv.partial (named), out.csv is absent.
+    let partial = orchestrator::output::partial_path(&out);
     assert!(
-        err.contains(out.to_str().unwrap()),
+        err.contains(partial.to_str().unwrap()),
         "names the results file: {err}"
     );
-    let (header, rows) = csv(&out);
+    assert!(!out.exists());
+    let (header, rows) = csv(&partial);
     assert_eq!(header[0], "time");
     assert_eq!(
         rows.len(),
@@ -779,6 +782,8 @@ fn a_packed_ssp_runs_like_its_ssd_and_jacobi_differs_from_gauss_seidel() {
     assert_eq!(gs[0], jac[0]);
 }
 
+/// Standard output closed before the summary line: no panic, no message, exit code 141 (as a
+/// tool killed by SIGPIPE; it was 0 before, which hid every broken pipe), the results complete.
 #[test]
 fn output_into_a_closed_pipe_ends_quietly_without_a_panic() {
     let dir = tempfile::tempdir().unwrap();
@@ -797,6 +802,7 @@ fn output_into_a_closed_pipe_ends_quietly_without_a_panic() {
     let out = child.wait_with_output().unwrap();
     let stderr = text(&out.stderr);
     assert!(!stderr.contains("panicked"), "{stderr}");
-    assert!(out.status.success(), "{:?}: {stderr}", out.status);
+    assert_eq!(out.status.code(), Some(141), "{stderr}");
+    assert_eq!(stderr, "");
     assert_eq!(csv(&out_csv).1.len(), 51, "the results are complete");
 }

@@ -54,7 +54,8 @@ enum Cmd {
         repetitions: usize,
     },
     /// Run every test: the dependency-licence check (cargo-deny), cargo tests, the rust-fmi
-    /// importer cross-check, then the cross-tool tests (fmpy, fmutool, libcosim) in a local
+    /// importer cross-check, a 200-step co-simulation under valgrind (no invalid access, no
+    /// definite leak), then the cross-tool tests (fmpy, fmutool, libcosim) in a local
     /// Python venv (.venv, created on first use with pinned versions) and the quick benchmarks.
     /// First installs what is missing (libclang-dev, python3-venv, valgrind with apt-get when
     /// root or with password-less sudo; cargo-deny into target/xtask-tools);
@@ -164,6 +165,49 @@ pub fn pack_ssp() -> Result<PathBuf> {
     Ok(out)
 }
 
+/// A short co-simulation (200 steps of systems/helicopter.ssd, both FMUs loaded, stepped,
+/// freed and unloaded) under valgrind's memcheck: fails on any invalid access or use of
+/// uninitialised memory and on any definite leak (of the orchestrator or of the FMUs). The
+/// report is kept in target/memcheck/valgrind.log.
+pub fn memcheck() -> Result<()> {
+    run(cargo().args(["build", "--release", "-p", "orchestrator"]))?;
+    let dir = root().join("target/memcheck");
+    std::fs::create_dir_all(&dir)?;
+    let log = dir.join("valgrind.log");
+    let mut vg = Command::new("valgrind");
+    vg.current_dir(root())
+        .args([
+            "--tool=memcheck",
+            "--error-exitcode=99",
+            "--leak-check=full",
+            "--errors-for-leak-kinds=definite",
+            "--show-leak-kinds=definite",
+        ])
+        .arg(format!("--log-file={}", log.display()))
+        .arg(root().join("target/release/orchestrator"))
+        .args(["run", "systems/helicopter.ssd", "--stop-time", "0.2", "-o"])
+        .arg(dir.join("helicopter.csv"));
+    let shown = format!("{vg:?}");
+    eprintln!("+ {shown}");
+    let status = vg
+        .status()
+        .with_context(|| format!("cannot start {shown}"))?;
+    let report = std::fs::read_to_string(&log).unwrap_or_default();
+    let summary: Vec<&str> = report
+        .lines()
+        .filter(|l| l.contains("definitely lost:") || l.contains("ERROR SUMMARY"))
+        .collect();
+    eprintln!("memcheck: {}", summary.join(" | "));
+    if !status.success() {
+        bail!(
+            "valgrind found errors or definite leaks in a 200-step co-simulation ({status}); \
+             see {}",
+            log.display()
+        );
+    }
+    Ok(())
+}
+
 fn main() -> Result<()> {
     let cli = Cli::parse();
     let probe = setup::Probe::from_env();
@@ -192,9 +236,9 @@ fn main() -> Result<()> {
         }
         Cmd::Test { no_python, long } => {
             const COMMAND: &str = "cargo xtask test";
-            let mut needs = vec![setup::Need::Libclang];
+            let mut needs = vec![setup::Need::Libclang, setup::Need::Valgrind];
             if !no_python {
-                needs.extend([setup::Need::PythonVenv, setup::Need::Valgrind]);
+                needs.push(setup::Need::PythonVenv);
             }
             setup::provide(COMMAND, &needs, &probe, install)?;
             let cargo_deny = setup::tools::cargo_deny(COMMAND, &probe, install)?;
@@ -211,6 +255,7 @@ fn main() -> Result<()> {
             // The rust-fmi importer (the Rust ecosystem's FMI master) loads and steps our FMUs.
             // A separate crate: its bindgen build needs libclang, which the workspace must not.
             run(cargo().args(["test", "--manifest-path", "tests/rust-fmi/Cargo.toml"]))?;
+            memcheck()?;
             if !no_python {
                 python::run_tests()?;
                 // The benchmarks in quick mode, so the command cannot rot (timings are
