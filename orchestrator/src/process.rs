@@ -4,8 +4,10 @@
 //! - Every temporary folder of the process (each extracted `.fmu`, an extracted `.ssp`) is
 //!   created inside one session folder, `$TMPDIR/orchestrator-XXXXXX`, removed by the
 //!   [`Session`] guard when `main` returns or unwinds from a panic, and by every exit path below.
-//!   (The FMUs run in-process: an FMU that crashes the process with SIGSEGV or `abort()` leaves
-//!   the session folder behind.)
+//!   The FMUs run in-process, so an FMU can crash the process (SIGSEGV, `abort()`) or it can be
+//!   killed (SIGKILL) before any of that runs: a small watchdog process, forked at start-up,
+//!   waits for the end of a pipe that only the orchestrator holds and removes the session
+//!   folder when the pipe closes, however the orchestrator ended.
 //! - A first SIGINT or SIGTERM during `run`, `compare` or `sweep` raises the [`StopFlag`]: the
 //!   run stops at the next communication-step boundary, its whole rows are written, the FMUs
 //!   are terminated and freed, the folders removed, and the process exits with 128 + the signal
@@ -94,8 +96,11 @@ pub fn install(graceful: bool) -> std::io::Result<Session> {
         }
     };
     let session = Session { _private: () };
+    if let Some(dir) = session_dir_of(&dir) {
+        spawn_watchdog(dir);
+    }
     let state = SESSION.get_or_init(|| SessionState {
-        dir,
+        dir: dir.clone(),
         stop: StopFlag::new(),
     });
     // SAFETY: setting a signal's disposition to "ignore" and registering an atexit handler
@@ -152,6 +157,67 @@ pub fn session_dir() -> Option<&'static Path> {
 pub fn set_activity(what: impl Into<String>) {
     let mut a = ACTIVITY.lock().unwrap_or_else(|e| e.into_inner());
     *a = Some(what.into());
+}
+
+fn session_dir_of(dir: &Option<PathBuf>) -> Option<&Path> {
+    dir.as_deref()
+}
+
+/// Fork the watchdog that removes `dir` once the orchestrator has ended, however it ended (see
+/// the module documentation). Called from `main` before any thread starts, so the child may
+/// allocate. Without it (fork failed) only the in-process guards remain.
+fn spawn_watchdog(dir: &Path) {
+    let mut fds = [0 as libc::c_int; 2];
+    // SAFETY: pipe2 fills the two descriptors; O_CLOEXEC keeps them out of processes the FMUs
+    // might start.
+    if unsafe { libc::pipe2(fds.as_mut_ptr(), libc::O_CLOEXEC) } != 0 {
+        return;
+    }
+    let [read_end, write_end] = fds;
+    // SAFETY: fork in a process with one thread; the child only makes plain system calls and
+    // removes a folder, then _exits.
+    match unsafe { libc::fork() } {
+        -1 => unsafe {
+            libc::close(read_end);
+            libc::close(write_end);
+        },
+        0 => unsafe {
+            libc::close(write_end);
+            // Out of the terminal's process group (Ctrl-C is the orchestrator's) and deaf to
+            // the signals meant for it; standard streams to /dev/null, every other descriptor
+            // closed (a pipe the child held open would keep its reader waiting).
+            libc::setsid();
+            for signal in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP, libc::SIGQUIT] {
+                libc::signal(signal, libc::SIG_IGN);
+            }
+            let null = libc::open(c"/dev/null".as_ptr(), libc::O_RDWR);
+            if null >= 0 {
+                for fd in 0..3 {
+                    libc::dup2(null, fd);
+                }
+            }
+            for fd in 3..4096 {
+                if fd != read_end {
+                    libc::close(fd);
+                }
+            }
+            let mut byte = 0u8;
+            loop {
+                let n = libc::read(read_end, (&raw mut byte).cast(), 1);
+                let interrupted =
+                    n < 0 && std::io::Error::last_os_error().raw_os_error() == Some(libc::EINTR);
+                if n == 0 || (n < 0 && !interrupted) {
+                    break;
+                }
+            }
+            let _ = std::fs::remove_dir_all(dir);
+            libc::_exit(0);
+        },
+        _ => unsafe {
+            // The write end stays open (never written) until the process ends.
+            libc::close(read_end);
+        },
+    }
 }
 
 fn remove_session_dir() {

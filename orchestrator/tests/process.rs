@@ -513,3 +513,61 @@ fn an_interrupted_sweep_leaves_a_partial_summary() {
     whole_rows(&sweep_dir.join("s0.csv.partial"), 1e-3);
     assert_eq!(left_in_tmp(&d), Vec::<String>::new());
 }
+
+/// Wait (at most a minute) until the child's TMPDIR is empty: the watchdog removes the session
+/// folder once the orchestrator has ended.
+fn wait_for_empty_tmp(d: &Dirs) -> Vec<String> {
+    let started = Instant::now();
+    while !left_in_tmp(d).is_empty() && started.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    left_in_tmp(d)
+}
+
+/// A crash inside an FMU (`abort()`) or a SIGKILL runs none of the process's guards; the
+/// watchdog still removes the temporary folders (before: the extracted FMUs were left).
+#[test]
+fn a_crash_or_sigkill_leaves_no_temporary_folder() {
+    use std::os::unix::process::ExitStatusExt;
+    let d = dirs();
+    let fmu = exit_fmu(&d.out);
+    let out = run(
+        &d,
+        &[
+            "run",
+            s(&fmu),
+            "-o",
+            s(&d.out.join("a.csv")),
+            "-p",
+            "failure=2",
+        ],
+    );
+    assert_eq!(out.status.signal(), Some(libc::SIGABRT), "{out:?}");
+    assert_eq!(
+        wait_for_empty_tmp(&d),
+        Vec::<String>::new(),
+        "after abort()"
+    );
+    let csv = d.out.join("k.csv");
+    let mut child = command(
+        &d,
+        &["run", s(&system()), "-o", s(&csv), "--stop-time", "100000"],
+    )
+    .stdout(Stdio::null())
+    .stderr(Stdio::null())
+    .spawn()
+    .unwrap();
+    wait_for_bytes(&mut child, &partial_path(&csv), 100_000);
+    assert!(
+        !left_in_tmp(&d).is_empty(),
+        "the FMUs are extracted in TMPDIR"
+    );
+    kill(&child, libc::SIGKILL);
+    let status = child.wait().unwrap();
+    assert_eq!(status.signal(), Some(libc::SIGKILL));
+    assert_eq!(
+        wait_for_empty_tmp(&d),
+        Vec::<String>::new(),
+        "after SIGKILL"
+    );
+}

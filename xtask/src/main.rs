@@ -179,6 +179,7 @@ pub fn memcheck() -> Result<()> {
         .args([
             "--tool=memcheck",
             "--error-exitcode=99",
+            "--child-silent-after-fork=yes",
             "--leak-check=full",
             "--errors-for-leak-kinds=definite",
             "--show-leak-kinds=definite",
