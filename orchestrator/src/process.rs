@@ -96,7 +96,9 @@ pub fn install(graceful: bool) -> std::io::Result<Session> {
         }
     };
     let session = Session { _private: () };
-    if let Some(dir) = session_dir_of(&dir) {
+    if let Some(dir) = session_dir_of(&dir)
+        && !under_valgrind()
+    {
         spawn_watchdog(dir);
     }
     let state = SESSION.get_or_init(|| SessionState {
@@ -157,6 +159,13 @@ pub fn session_dir() -> Option<&'static Path> {
 pub fn set_activity(what: impl Into<String>) {
     let mut a = ACTIVITY.lock().unwrap_or_else(|e| e.into_inner());
     *a = Some(what.into());
+}
+
+/// Whether the process runs under valgrind (its preload library is in `LD_PRELOAD`). There
+/// the watchdog is not forked: valgrind would follow it, and its tool output (a callgrind
+/// profile written when it exits, after the orchestrator) would replace the orchestrator's.
+fn under_valgrind() -> bool {
+    std::env::var_os("LD_PRELOAD").is_some_and(|p| p.to_string_lossy().contains("vgpreload"))
 }
 
 fn session_dir_of(dir: &Option<PathBuf>) -> Option<&Path> {
