@@ -96,7 +96,7 @@ pub fn install(graceful: bool) -> std::io::Result<Session> {
         }
     };
     let session = Session { _private: () };
-    if let Some(dir) = session_dir_of(&dir)
+    if let Some(dir) = dir.as_deref()
         && !under_valgrind()
     {
         spawn_watchdog(dir);
@@ -166,10 +166,6 @@ pub fn set_activity(what: impl Into<String>) {
 /// profile written when it exits, after the orchestrator) would replace the orchestrator's.
 fn under_valgrind() -> bool {
     std::env::var_os("LD_PRELOAD").is_some_and(|p| p.to_string_lossy().contains("vgpreload"))
-}
-
-fn session_dir_of(dir: &Option<PathBuf>) -> Option<&Path> {
-    dir.as_deref()
 }
 
 /// Fork the watchdog that removes `dir` once the orchestrator has ended, however it ended (see
