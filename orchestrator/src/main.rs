@@ -63,12 +63,16 @@ fn main() -> ExitCode {
     }
 }
 
+/// Longest text of one cause that an error message shows whole.
+const SHOWN_CAUSE_CHARS: usize = 4000;
+
 /// The error and its causes, `: `-separated like `{:#}`, without a cause whose text the message
-/// already holds (many errors print their source in their own message).
+/// already holds (many errors print their source in their own message), each cause bounded
+/// (a name of megabytes from a hostile file is not echoed whole).
 fn message(e: &anyhow::Error) -> String {
     let mut out = String::new();
     for cause in e.chain() {
-        let text = cause.to_string();
+        let text = bounded(cause.to_string());
         if out.contains(&text) {
             continue;
         }
@@ -78,4 +82,17 @@ fn message(e: &anyhow::Error) -> String {
         out.push_str(&text);
     }
     out
+}
+
+/// `text` if it has at most [`SHOWN_CAUSE_CHARS`] characters, else its beginning and end around
+/// a note of how much was left out.
+fn bounded(text: String) -> String {
+    let n = text.chars().count();
+    if n <= SHOWN_CAUSE_CHARS {
+        return text;
+    }
+    let keep = SHOWN_CAUSE_CHARS / 2;
+    let head: String = text.chars().take(keep).collect();
+    let tail: String = text.chars().skip(n - keep).collect();
+    format!("{head} … ({} characters left out) … {tail}", n - 2 * keep)
 }

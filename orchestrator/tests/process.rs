@@ -571,3 +571,26 @@ fn a_crash_or_sigkill_leaves_no_temporary_folder() {
         "after SIGKILL"
     );
 }
+
+/// An error about a name of 100,000 characters does not echo it whole (before: 200 KB of
+/// message).
+#[test]
+fn errors_bound_a_huge_name() {
+    let d = dirs();
+    let param = format!("plant.{}=1", "x".repeat(100_000));
+    let out = run(
+        &d,
+        &[
+            "run",
+            s(&system()),
+            "-p",
+            &param,
+            "-o",
+            s(&d.out.join("z.csv")),
+        ],
+    );
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{}", &err[..err.len().min(500)]);
+    assert!(err.len() < 10_000, "{} bytes of message", err.len());
+    assert!(err.contains("characters left out"), "{}", &err[..500]);
+}
