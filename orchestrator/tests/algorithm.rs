@@ -92,9 +92,7 @@ fn gauss_seidel_orders_by_feedthrough_and_steps_after_exchange() {
             "ctrl:fmi2SetReal(x_in)",
             "ctrl:fmi2GetReal(u)",
             "plant:fmi2SetReal(u)",
-            // the row: one get per component of its recorded outputs, after the exchange
-            "ctrl:fmi2GetReal(u)",
-            "plant:fmi2GetReal(x)",
+            // the row: both recorded outputs were read by the exchange, so no get of its own
         ]
     );
     assert_eq!(ts.labels, ["ctrl.u", "plant.x"]);
@@ -552,7 +550,7 @@ fn calls_between_steps(log: &CallLog, h: f64, n: u64) -> Vec<Vec<String>> {
 }
 
 #[test]
-fn a_row_is_read_with_one_get_per_component_where_one_is_recorded() {
+fn a_row_reads_only_what_the_exchange_did_not() {
     for alg in [Algorithm::GaussSeidel, Algorithm::Jacobi] {
         for interval in [1u64, 3] {
             let log = new_log();
@@ -576,9 +574,10 @@ fn a_row_is_read_with_one_get_per_component_where_one_is_recorded() {
                     .iter()
                     .filter(|c| c.starts_with("ctrl:fmi2GetReal"))
                     .collect();
-                // The exchange's get of u, and where a row is recorded the row's get of u and y.
+                // The exchange's get of u, and where a row is recorded the row's get of y (u
+                // is taken from the exchange).
                 let want: &[&str] = if k.is_multiple_of(interval) {
-                    &["ctrl:fmi2GetReal(u)", "ctrl:fmi2GetReal(u,y)"]
+                    &["ctrl:fmi2GetReal(u)", "ctrl:fmi2GetReal(y)"]
                 } else {
                     &["ctrl:fmi2GetReal(u)"]
                 };
