@@ -4,36 +4,41 @@
 //!
 //! # Method
 //!
-//! 1. **Range reduction.** `x = k·ln2 + r` with `k = round(x/ln2)`, so `|r| ≤ ln2/2` and
-//!    `eˣ = 2ᵏ·eʳ`. `k` is rounded by adding `1.5·2⁵²` to `x·log₂e` (one FMA): the sum's low
-//!    significand bits are then `k` itself, which later build `2ᵏ`. `ln2` is split
-//!    Cody–Waite style into `LN2_HI` (42 significant bits, so `k·LN2_HI` is exact for `|k| < 2¹¹`)
-//!    and `LN2_LO`: `r_hi = x − k·LN2_HI` is exact, `r = r_hi − k·LN2_LO` is rounded, and its
-//!    rounding error is kept as `r_lo` (`|r_lo| ≤ 2⁻⁵⁵`), so the reduced argument is the
-//!    double-double `r + r_lo`.
-//! 2. **Polynomial.** `eʳ ≈ 1 + r + r²·P(r)` with `P(r) = C[0] + C[1]·r + … + C[10]·r¹⁰` and
-//!    `C[0] = 1/2`: the minimax fit of the relative error on `|r| ≤ ln2/2` (relative error of
-//!    the rounded coefficients 2⁻⁶⁰·⁰). `e^(r + r_lo) ≈ eʳ + r_lo·(1 + r)`.
-//! 3. **Summation.** The two large terms are added without error: `1 + r = hi + lo` (Fast2Sum,
-//!    `|r| < 1`), `r² = r2 + r2_err` (one FMA), `hi + r2/2 = s + s_lo` (Fast2Sum). The rest,
-//!    `s_lo + lo + r2_err/2 + r_lo·(1 + r) + r³·(C[1] + … + C[10]·r⁹)` (at most 0.008), is
-//!    rounded once and added to `s` last. The degree-9 polynomial in it is evaluated by
-//!    Estrin's scheme (a shorter dependency chain than Horner's, the same accuracy here).
-//! 4. **Scaling.** The sum is multiplied by `2ᵏ` built from the exponent bits (exact while the
+//! A table-driven reduction (Tang's method): with `N = 64`,
+//! `x = n·ln2/N + r = (64k + j)·ln2/64 + r` and `eˣ = 2ᵏ · 2^(j/64) · eʳ`.
+//!
+//! 1. **Range reduction.** `n = round(x·64/ln2)`, rounded by adding `1.5·2⁵²` to
+//!    `x·INV_STEP` (one FMA): the sum's low significand bits are then `n` itself, whose low 6
+//!    bits are `j` and the others `k = ⌊n/64⌋`. `ln2/64` is split Cody–Waite style into
+//!    `STEP_HI` (36 significant bits, so `n·STEP_HI` is exact for `|n| < 2¹⁷`) and `STEP_LO`:
+//!    `r_hi = x − n·STEP_HI` is exact (Sterbenz: `x` and `n·STEP_HI` are within a factor 2
+//!    when `n ≠ 0`), `r = r_hi − n·STEP_LO` is rounded once. `|r| ≤ ln2/128 < 2⁻⁷·⁵`, so that
+//!    rounding (≤ 2⁻⁶¹) is 1/500 ulp of the result.
+//! 2. **Table.** `2^(j/64) = T_HI[j] + T_LO[j]` (two doubles, to about 2⁻¹⁰⁶), 64 entries
+//!    derived in exact decimal arithmetic (`fmu-controller/tools/exp_table.rs`).
+//! 3. **Polynomial.** `eʳ − 1 ≈ p = r + r²·P(r)`, `P(r) = C[0] + C[1]·r + … + C[4]·r⁴` with
+//!    `C[0] = 1/2`: the minimax fit of the relative error of `1 + p` on `|r| ≤ ln2/128`
+//!    (2⁻⁷⁰ with the rounded coefficients; degree 3 would give 2⁻⁵⁷·⁹, up to 0.03 ulp, and
+//!    measurably more results differing from `f64::exp`), by Estrin's scheme.
+//! 4. **Summation.** `2^(j/64)·eʳ ≈ T_HI + (T_HI·p + T_LO)`: the small term (≤ 0.011) is
+//!    rounded once by an FMA, then added to `T_HI`. The result `m ∈ [0.99, 2)`.
+//! 5. **Scaling.** `k` is added to `m`'s exponent field (an integer addition: exact while the
 //!    result is normal).
 //!
-//! The error before the last rounding is at most about 0.03 ulp, so the result is within about
-//! 0.53 ulp of `eˣ` (0.5297 ulp was the worst seen against 60-digit `decimal`): the correctly
-//! rounded value except when `eˣ` lies within that error of a midpoint between two doubles.
-//! The constants come from `fmu-controller/tools/derive_exp.py`
-//! (Python 3, standard library only: Remez exchange in exact `decimal` arithmetic); rerun it
-//! from the repository root with `python3 fmu-controller/tools/derive_exp.py --check` (or
-//! `--write` to regenerate `fmu-controller/tools/exp_constants.txt`, which the test
-//! `constants_are_the_derivation` compares with the constants here bit for bit).
+//! The error before the last rounding is at most about 0.01 ulp (the rounding of the small
+//! term 0.005, `T_LO·p` left out 0.003, `r` 0.002), so the result is within about 0.51 ulp
+//! of `eˣ`: the correctly rounded value except when `eˣ` lies within that
+//! error of a midpoint between two doubles. The constants and the table come from
+//! `fmu-controller/tools/derive_exp.py` (Python 3, standard library only: Remez exchange in
+//! exact `decimal` arithmetic); rerun it from the repository root with
+//! `python3 fmu-controller/tools/derive_exp.py --check` (or `--write` to regenerate
+//! `fmu-controller/tools/exp_constants.txt`, which the test `constants_are_the_derivation`
+//! compares with the constants here bit for bit, and `exp_table.rs`, which the test
+//! `table_is_two_to_the_j_over_64` checks independently in double-double arithmetic).
 //!
 //! # Range and special values
 //!
-//! The kernel covers `|x| < 708` (then `k ∈ [−1021, 1021]`: `2ᵏ` and the result are normal).
+//! The kernel covers `|x| < 708` (then `k ∈ [−1022, 1021]` and the result is normal).
 //! Outside it (`exp_outside_fast_range`, also the lanes of the AVX2 kernel that fall there)
 //! the same kernel runs with `2ᵏ` applied in two steps: results above `f64::MAX` give `+∞`
 //! (`x > 709.782712893384`), subnormal results are rounded twice (still ≤ 1 ulp), results below
@@ -64,34 +69,32 @@
 
 use std::ops::{Add, Mul, Neg, Sub};
 
-/// `log₂e = 1/ln2`, rounded (the standard library's constant is that double; tested).
-const LOG2_E: f64 = std::f64::consts::LOG2_E;
-/// `ln2` rounded to 42 significant bits: `k·LN2_HI` is exact for `|k| < 2¹¹`.
-const LN2_HI: f64 = 0.6931471805598903;
-/// `ln2 − LN2_HI`, rounded.
-const LN2_LO: f64 = 5.497923018708371e-14;
-/// `P(r) = C[0] + C[1]·r + … + C[10]·r¹⁰`, with `eʳ ≈ 1 + r + r²·P(r)` on `|r| ≤ ln2/2`.
-const C: [f64; 11] = [
+/// `N/ln2` rounded, `N = 64` table entries per binade (`64·log₂e` exactly).
+const INV_STEP: f64 = 92.33248261689366;
+/// `ln2/64` rounded to 36 significant bits: `n·STEP_HI` is exact for `|n| < 2¹⁷`.
+const STEP_HI: f64 = 0.010830424696223417;
+/// `ln2/64 − STEP_HI`, rounded.
+const STEP_LO: f64 = 2.572804622327669e-14;
+/// `log₂ N`: the low 6 bits of `n` index the table, the others are `k`.
+const TABLE_BITS: u32 = 6;
+/// `P(r) = C[0] + C[1]·r + … + C[4]·r⁴`, with `eʳ ≈ 1 + r + r²·P(r)` on `|r| ≤ ln2/128`.
+const C: [f64; 5] = [
     0.5,
-    0.1666666666666668,
-    0.041666666666666415,
-    0.008333333333318543,
-    0.0013888888889033114,
-    0.00019841269893306225,
-    2.4801587025840157e-05,
-    2.755723748953178e-06,
-    2.755752595618934e-07,
-    2.5111234199214914e-08,
-    2.083853534033606e-09,
+    0.16666666666657895,
+    0.04166666666669546,
+    0.00833334199085512,
+    0.0013888884817627148,
 ];
-/// `1.5·2⁵²`: adding it to `|t| < 2⁵¹` rounds `t` to an integer `k` and leaves `2⁵¹ + k` in the
+// T_HI[j] + T_LO[j] = 2^(j/64), written by the derivation script.
+include!("../tools/exp_table.rs");
+/// `1.5·2⁵²`: adding it to `|t| < 2⁵¹` rounds `t` to an integer `n` and leaves `2⁵¹ + n` in the
 /// significand bits.
 const SHIFT: f64 = 6755399441055744.0;
-/// The kernel's range `|x| < FAST_LIMIT`: `k ∈ [−1021, 1021]`, `2ᵏ` and `eˣ` normal.
+/// The kernel's range `|x| < FAST_LIMIT`: `k ∈ [−1022, 1021]`, `eˣ` normal.
 const FAST_LIMIT: f64 = 708.0;
 
 /// What [`exp_kernel`] needs of a number type: `f64` (scalar) or 4 AVX2 lanes. Every
-/// operation rounds once, as IEEE 754 prescribes, so the two give the same bits.
+/// operation rounds once, as IEEE 754 prescribes, or is exact, so the two give the same bits.
 trait Lanes:
     Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Neg<Output = Self>
 {
@@ -99,8 +102,11 @@ trait Lanes:
     fn splat(v: f64) -> Self;
     /// `self·a + b` with one rounding.
     fn mul_add(self, a: Self, b: Self) -> Self;
-    /// `2ᵏ` for `shifted = SHIFT + k` (`k ∈ [−1022, 1023]`): `k + 1023` into the exponent field.
-    fn pow2_of_shifted(shifted: Self) -> Self;
+    /// `table[n mod 64]` for `shifted = SHIFT + n`.
+    fn lookup(shifted: Self, table: &[f64; 64]) -> Self;
+    /// `y·2ᵏ` for `shifted = SHIFT + n`, `k = ⌊n/64⌋`, by adding `k` to the exponent field:
+    /// exact while `y` and the result are normal.
+    fn scale_by_pow2(y: Self, shifted: Self) -> Self;
 }
 
 impl Lanes for f64 {
@@ -113,52 +119,45 @@ impl Lanes for f64 {
         f64::mul_add(self, a, b)
     }
     #[inline(always)]
-    fn pow2_of_shifted(shifted: Self) -> Self {
-        // The low 12 bits of the significand are k mod 2¹² (2⁵¹ is a multiple of 2¹²).
-        f64::from_bits((shifted.to_bits() << 52).wrapping_add(1023 << 52))
+    fn lookup(shifted: Self, table: &[f64; 64]) -> Self {
+        // The low significand bits are n mod 2⁵¹; 2⁵¹ is a multiple of 64.
+        table[(shifted.to_bits() & 63) as usize]
+    }
+    #[inline(always)]
+    fn scale_by_pow2(y: Self, shifted: Self) -> Self {
+        // (bits >> 6) ends in the bits of ⌊n/64⌋ (the bits of SHIFT above bit 5 end in 12
+        // zeros), so << 52 leaves k mod 2¹² in the exponent field.
+        let k_field = (shifted.to_bits() >> TABLE_BITS) << 52;
+        f64::from_bits(y.to_bits().wrapping_add(k_field))
     }
 }
 
-/// `eˣ` split as `(m, shifted)`: `eˣ ≈ m·2ᵏ` with `m ∈ [0.7, 1.42]` and `shifted = SHIFT + k`
-/// (see the module docs for the steps). Valid for `|x| < 2⁵⁰`.
+/// `eˣ` split as `(m, shifted)`: `eˣ ≈ m·2ᵏ` with `m ∈ [0.99, 2)`, `shifted = SHIFT + n`,
+/// `k = ⌊n/64⌋` (see the module docs for the steps). Valid for `|x| < 2⁴⁴`.
 #[inline(always)]
 fn exp_split<V: Lanes>(x: V) -> (V, V) {
     let c = V::splat;
-    let shifted = x.mul_add(c(LOG2_E), c(SHIFT));
-    let k = shifted - c(SHIFT);
-    let r_hi = k.mul_add(c(-LN2_HI), x); // exact (module docs)
-    let r = k.mul_add(c(-LN2_LO), r_hi);
-    // The rounding error of r: r_hi − r is exact when r_hi and r are within a factor 2
-    // (Sterbenz), and off by at most 2⁻⁸⁷ otherwise (|r_hi − r| ≤ |k·LN2_LO| + 2⁻⁵⁵ < 2⁻³⁴).
-    let r_lo = k.mul_add(c(-LN2_LO), r_hi - r);
-    // eʳ ≈ (1 + r) + r²/2 + r³·(C[1] + C[2]·r + … + C[10]·r⁹) (C[0] = 1/2). The two large
-    // terms are added exactly (as sums of two doubles), the small rest rounded once at the end.
-    let hi = c(1.0) + r;
-    let lo = (c(1.0) - hi) + r; // 1 + r = hi + lo exactly (Fast2Sum, |r| < 1)
+    let shifted = x.mul_add(c(INV_STEP), c(SHIFT));
+    let n = shifted - c(SHIFT);
+    let r_hi = n.mul_add(c(-STEP_HI), x); // exact (module docs)
+    let r = n.mul_add(c(-STEP_LO), r_hi); // |r| ≤ ln2/128, rounding error ≤ 2⁻⁶¹
+    // eʳ − 1 ≈ p = r + r²·P(r), P by Estrin's scheme: (C0 + C1·r) + r²·((C2 + C3·r) + r²·C4).
     let r2 = r * r;
-    let r2_err = r.mul_add(r, -r2); // r·r = r2 + r2_err exactly
-    let half_r2 = c(C[0]) * r2; // exact
-    let s = hi + half_r2;
-    let s_lo = (hi - s) + half_r2; // hi + r2/2 = s + s_lo exactly (hi ≥ 0.65 > r2/2)
-    // q = C[1] + C[2]·r + … + C[10]·r⁹ by Estrin's scheme (pairs, then powers r², r⁴, r⁸):
-    // a dependency chain of 4 FMAs instead of Horner's 9, so more of the work runs in parallel.
-    let pair = |i: usize| r.mul_add(c(C[i + 1]), c(C[i]));
-    let r4 = r2 * r2;
-    let q14 = pair(3).mul_add(r2, pair(1));
-    let q58 = pair(7).mul_add(r2, pair(5));
-    let q = pair(9).mul_add(r4 * r4, q58.mul_add(r4, q14));
-    // The rest, ≤ 0.008: s_lo + lo + r2_err/2 + r_lo·(1 + r) + r³·q (e^(r + r_lo) ≈ eʳ + r_lo·eʳ).
-    let rest = r_lo.mul_add(r, r_lo) + (s_lo + lo);
-    let rest = r2_err.mul_add(c(C[0]), rest);
-    let rest = (r2 * r).mul_add(q, rest);
-    (s + rest, shifted)
+    let p_lo = r.mul_add(c(C[1]), c(C[0]));
+    let p_hi = r2.mul_add(c(C[4]), r.mul_add(c(C[3]), c(C[2])));
+    let p = r2.mul_add(p_hi.mul_add(r2, p_lo), r);
+    // 2^(j/64)·eʳ ≈ T_HI + (T_HI·p + T_LO): the small term rounded once, then the one sum
+    // (T_LO·p, below 2⁻⁶⁰, is left out).
+    let t_hi = V::lookup(shifted, &T_HI);
+    let t_lo = V::lookup(shifted, &T_LO);
+    (t_hi + t_hi.mul_add(p, t_lo), shifted)
 }
 
 /// `eˣ` for `|x| < FAST_LIMIT` (the kernel shared by the scalar and the AVX2 forms).
 #[inline(always)]
 fn exp_kernel<V: Lanes>(x: V) -> V {
     let (m, shifted) = exp_split(x);
-    m * V::pow2_of_shifted(shifted)
+    V::scale_by_pow2(m, shifted)
 }
 
 /// `eˣ`, within 1 ulp of `f64::exp` (see the module docs for the method and the measured
@@ -186,9 +185,9 @@ fn exp_outside_fast_range(x: f64) -> f64 {
     if x < -746.0 {
         return 0.0; // e⁻⁷⁴⁶ < 2⁻¹⁰⁷⁵, half the smallest subnormal; also −∞
     }
-    // 708 ≤ |x| ≤ 746: k ∈ [−1077, 1025]; 2ᵏ = 2^(k ∓ 64)·2^(±64), both normal.
+    // 708 ≤ |x| ≤ 746: k ∈ [−1077, 1024]; 2ᵏ = 2^(k ∓ 64)·2^(±64), both normal.
     let (m, shifted) = exp_split(x);
-    let k = (shifted - SHIFT) as i64;
+    let k = ((shifted - SHIFT) as i64) >> TABLE_BITS; // ⌊n/64⌋
     let pow2 = |e: i64| f64::from_bits(((e + 1023) as u64) << 52);
     let step = if k > 0 { 64 } else { -64 };
     m * pow2(k - step) * pow2(step)
@@ -275,11 +274,21 @@ mod avx2 {
             Self(unsafe { _mm256_fmadd_pd(self.0, a.0, b.0) })
         }
         #[inline(always)]
-        fn pow2_of_shifted(shifted: Self) -> Self {
-            // As for f64: the low 12 significand bits are k mod 2¹².
+        fn lookup(shifted: Self, table: &[f64; 64]) -> Self {
+            // As for f64: the low 6 significand bits are n mod 64, which the gather reads
+            // within the table.
             Self(unsafe {
-                let bits = _mm256_slli_epi64::<52>(_mm256_castpd_si256(shifted.0));
-                _mm256_castsi256_pd(_mm256_add_epi64(bits, _mm256_set1_epi64x(1023 << 52)))
+                let j = _mm256_and_si256(_mm256_castpd_si256(shifted.0), _mm256_set1_epi64x(63));
+                _mm256_i64gather_pd::<8>(table.as_ptr(), j)
+            })
+        }
+        #[inline(always)]
+        fn scale_by_pow2(y: Self, shifted: Self) -> Self {
+            // As for f64: (bits >> 6) << 52 is k mod 2¹² in the exponent field.
+            Self(unsafe {
+                let bits = _mm256_castpd_si256(shifted.0);
+                let k_field = _mm256_slli_epi64::<52>(_mm256_srli_epi64::<6>(bits));
+                _mm256_castsi256_pd(_mm256_add_epi64(_mm256_castpd_si256(y.0), k_field))
             })
         }
     }
@@ -309,31 +318,40 @@ mod avx2 {
     #[inline(always)]
     fn exp4(block: &mut [f64; 4]) {
         // SAFETY: only called from `exp_in_place` (AVX2 and FMA available, compiled for them);
-        // the loads and stores access the 4 elements of `block` or of `x`.
+        // the loads and stores access the 4 elements of `block`.
         unsafe {
             let xv = _mm256_loadu_pd(block.as_ptr());
-            let y = exp_kernel(F64x4(xv)).0;
+            // Not |x| < FAST_LIMIT (NaN included): one compare and one test on the fast path.
             let abs = _mm256_andnot_pd(_mm256_set1_pd(-0.0), xv);
-            let in_range =
-                _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(abs, _mm256_set1_pd(FAST_LIMIT)));
-            _mm256_storeu_pd(block.as_mut_ptr(), y);
-            if in_range != 0b1111 {
-                let mut x = [0.0; 4];
-                _mm256_storeu_pd(x.as_mut_ptr(), xv);
-                fix_lanes(block, &x, in_range);
+            let outside = _mm256_cmp_pd::<_CMP_NLT_UQ>(abs, _mm256_set1_pd(FAST_LIMIT));
+            let y = exp_kernel(F64x4(xv)).0;
+            if _mm256_testz_pd(outside, outside) == 0 {
+                fix_lanes(block, y, _mm256_movemask_pd(outside)); // AVX2 + FMA: as above
+            } else {
+                _mm256_storeu_pd(block.as_mut_ptr(), y);
             }
         }
     }
 
-    /// Sets the lanes of `block` whose bit in `in_range` is clear to the `exp` of their
-    /// argument in `x`, by the scalar special-case path (NaN fails the range test too).
+    /// Stores the kernel's results `y` into `block` except in the lanes whose bit in `outside`
+    /// is set, which get the `exp` of their argument (still in `block`) by the scalar
+    /// special-case path.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA.
     #[cold]
     #[inline(never)]
-    fn fix_lanes(block: &mut [f64; 4], x: &[f64; 4], in_range: i32) {
-        for (lane, (y, &x)) in block.iter_mut().zip(x).enumerate() {
-            if in_range & (1 << lane) == 0 {
-                *y = exp_outside_fast_range(x);
-            }
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn fix_lanes(block: &mut [f64; 4], y: __m256d, outside: i32) {
+        let mut kernel = [0.0; 4];
+        // SAFETY: stores 4 doubles into `kernel` (the CPU has AVX, the caller's contract).
+        unsafe { _mm256_storeu_pd(kernel.as_mut_ptr(), y) };
+        for (lane, (b, k)) in block.iter_mut().zip(kernel).enumerate() {
+            *b = if outside & (1 << lane) != 0 {
+                exp_outside_fast_range(*b)
+            } else {
+                k
+            };
         }
     }
 }
@@ -353,19 +371,60 @@ mod tests {
             let (name, bits) = (f.next().unwrap(), f.next().unwrap());
             let bits = u64::from_str_radix(bits.trim_start_matches("0x"), 16).unwrap();
             let ours = match name {
-                "LOG2_E" => LOG2_E,
-                "LN2_HI" => LN2_HI,
-                "LN2_LO" => LN2_LO,
+                "INV_STEP" => INV_STEP,
+                "STEP_HI" => STEP_HI,
+                "STEP_LO" => STEP_LO,
                 c => C[c.trim_start_matches('C').parse::<usize>().unwrap()],
             };
             assert_eq!(ours.to_bits(), bits, "{name}: source {ours:e}, derived");
             seen += 1;
         }
         assert_eq!(seen, 3 + C.len(), "every constant is derived");
-        // What the reduction relies on: 11 trailing zero bits, the split sums to ln2.
-        assert!(LN2_HI.to_bits().trailing_zeros() >= 11);
-        assert_eq!(LN2_HI + LN2_LO, std::f64::consts::LN_2);
+        // What the reduction relies on: 17 trailing zero bits, the split sums to ln2/64.
+        assert_eq!(INV_STEP, 64.0 * std::f64::consts::LOG2_E);
+        assert!(STEP_HI.to_bits().trailing_zeros() >= 17);
+        assert_eq!(STEP_HI + STEP_LO, std::f64::consts::LN_2 / 64.0);
         assert_eq!(SHIFT, 1.5 * 2f64.powi(52));
+        assert_eq!((SHIFT.to_bits() >> TABLE_BITS) & 0xfff, 0);
+    }
+
+    /// `a·b` of two double-doubles `(hi, lo)` (relative error about 2⁻¹⁰⁴).
+    fn dd_mul((ah, al): (f64, f64), (bh, bl): (f64, f64)) -> (f64, f64) {
+        let p = ah * bh;
+        let e = ah.mul_add(bh, -p) + (ah * bl + al * bh);
+        let hi = p + e;
+        (hi, e - (hi - p))
+    }
+
+    /// The committed table, checked independently of the script: `T_HI[j]` is within 1 ulp of
+    /// `2f64.powf(j/64)` and is `2^(j/64)` rounded to nearest (`|T_LO| ≤ ulp/2`), and
+    /// `(T_HI + T_LO)⁶⁴ = 2ʲ` to 2⁻⁹⁴ in double-double arithmetic (six squarings; a table
+    /// error ε shows up as 64·ε).
+    #[test]
+    fn table_is_two_to_the_j_over_64() {
+        for j in 0..64 {
+            let (hi, lo) = (T_HI[j], T_LO[j]);
+            let want = 2f64.powf(j as f64 / 64.0);
+            assert!(
+                hi.to_bits().abs_diff(want.to_bits()) <= 1,
+                "T_HI[{j}] = {hi:e}"
+            );
+            let half_ulp = (hi.next_up() - hi) / 2.0;
+            assert!(
+                lo.abs() <= half_ulp,
+                "T_LO[{j}] = {lo:e} is not a rounding error"
+            );
+            let mut t = (hi, lo);
+            for _ in 0..6 {
+                t = dd_mul(t, t);
+            }
+            let two_j = 2f64.powi(j as i32);
+            let rel = ((t.0 - two_j) + t.1) / two_j;
+            assert!(
+                rel.abs() < 2f64.powi(-94),
+                "T[{j}]^64 = 2^{j}·(1 + {rel:e})"
+            );
+        }
     }
 
     /// The distance in ulps between two results (both finite or equal): for non-negative

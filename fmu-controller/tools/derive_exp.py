@@ -1,30 +1,33 @@
 #!/usr/bin/env python3
-"""Derives the constants of `fmu-controller/src/exp.rs` from the mathematics.
+"""Derives the constants and the table of `fmu-controller/src/exp.rs` from the mathematics.
 
 Run from the repository root (Python 3.8+, standard library only, offline):
 
-    python3 fmu-controller/tools/derive_exp.py          # print the constants
-    python3 fmu-controller/tools/derive_exp.py --write  # rewrite exp_constants.txt
-    python3 fmu-controller/tools/derive_exp.py --check  # compare with exp_constants.txt
+    python3 fmu-controller/tools/derive_exp.py          # print the constants and the table
+    python3 fmu-controller/tools/derive_exp.py --write  # rewrite exp_constants.txt, exp_table.rs
+    python3 fmu-controller/tools/derive_exp.py --check  # compare with both files
 
-The output (`exp_constants.txt` next to this script) is what the unit test
-`exp::tests::constants_are_the_derivation` compares the Rust constants with, bit for bit.
+The outputs (next to this script): `exp_constants.txt`, which the unit test
+`exp::tests::constants_are_the_derivation` compares the Rust constants with bit for bit, and
+`exp_table.rs`, the table that `exp.rs` includes (the unit test
+`exp::tests::table_is_two_to_the_j_over_64` re-checks it independently in double-double
+arithmetic).
 
 What is derived (all arithmetic in `decimal` with 80 significant digits, `Decimal.exp` and
 `Decimal.ln` are correctly rounded there; doubles are rounded from those exact-enough values
-with `float(str)`, which rounds correctly):
+with `float(str)`, which rounds correctly), for the reduction `x = n·ln2/N + r`, N = 64:
 
-* `LOG2_E = 1/ln 2` and the Cody–Waite split `ln 2 = LN2_HI + LN2_LO`: `LN2_HI` is ln 2 rounded
-  to 42 significant bits (11 trailing zero bits, so `k·LN2_HI` is exact for |k| < 2^11),
-  `LN2_LO` the rest rounded to a double.
-* The polynomial `e^r ≈ 1 + r + r²·(C[0] + C[1]·r + … + C[D]·r^D)` on |r| ≤ ln2/2 (plus a
-  margin for the rounding of k): the minimax fit of the *relative* error, found with the Remez
-  exchange algorithm on the weighted problem "approximate (e^r − 1 − r)/r² by a polynomial of
-  degree D with weight r²/e^r" (the weight vanishes only at r = 0, where the error does too, so
-  the alternation theorem applies on the reference points, which stay away from 0).
-  C0 is fixed at 1/2 (what the free fit rounds to, and what the kernel needs exactly) and the
-  others refitted, then rounded to doubles; the error of the rounded polynomial is measured on a dense grid (printed as
-  `# max relative error`).
+* `INV_STEP = N/ln 2` and the Cody–Waite split `ln2/N = STEP_HI + STEP_LO`: `STEP_HI` is ln2/N
+  rounded to 36 significant bits (17 trailing zero bits, so `n·STEP_HI` is exact for
+  |n| < 2^17), `STEP_LO` the rest rounded to a double.
+* The table `2^(j/N) = T_HI[j] + T_LO[j]`, j = 0…N−1: `T_HI` the double nearest, `T_LO` the
+  rest rounded.
+* The polynomial `e^r ≈ 1 + r + r²·(C[0] + C[1]·r + … + C[4]·r⁴)` on |r| ≤ ln2/(2N)
+  (plus a margin for the rounding of n): the minimax fit of the *relative* error, found with
+  the Remez exchange algorithm on the weighted problem "approximate (e^r − 1 − r)/r² by a
+  polynomial with weight r²/e^r", with C0 fixed at 1/2 (see `derive`); the coefficients are
+  then rounded to doubles and the error of the rounded polynomial measured on a dense grid
+  (printed as `# max relative error`).
 """
 
 import argparse
@@ -38,15 +41,17 @@ from decimal import Decimal
 decimal.getcontext().prec = 80
 D = Decimal
 
+#: The table has N = 2^TABLE_BITS entries 2^(j/N).
+TABLE_BITS = 6
 #: Degree of P: e^r ≈ 1 + r + r²·P(r) has total degree DEGREE + 2.
-DEGREE = 10
-#: Significant bits of LN2_HI.
-LN2_HI_BITS = 42
+DEGREE = 4
+#: Significant bits of STEP_HI: n·STEP_HI is exact for |n| < 2^17 (|x| < 746 gives |n| < 68 900).
+STEP_HI_BITS = 36
 
 LN2 = D(2).ln()
-#: The reduced argument is |r| ≤ ln2/2 · (1 + 2^-30): `k = round(x·LOG2_E)` with a rounded
-#: LOG2_E can leave |x/ln2 − k| above 1/2 by up to about |x|·2^-54 ≤ 2^-44.
-HALF_WIDTH = LN2 / 2 * (1 + D(2) ** -30)
+#: The reduced argument is |r| ≤ ln2/(2N) · (1 + 2^-30): `n = round(x·INV_STEP)` with a rounded
+#: INV_STEP can leave |x·N/ln2 − n| above 1/2 by up to about |x|·N/ln2·2^-53 ≤ 2^-36.
+HALF_WIDTH = LN2 / (2 << TABLE_BITS) * (1 + D(2) ** -30)
 
 
 def bits(x: float) -> int:
@@ -144,6 +149,17 @@ def remez(degree, a, fixed=(), start=None, iterations=30):
                 j += 1
             ext.append(best)
             i = j
+        # Drop the tiny extrema (near r = 0 the weight makes the error vanish, and its sign may
+        # flip there), then merge neighbours of the same sign, keeping the larger.
+        top = max(abs(errs[k]) for k in ext)
+        merged = []
+        for k in (k for k in ext if abs(errs[k]) >= top / 10):
+            if merged and (errs[merged[-1]] >= 0) == (errs[k] >= 0):
+                if abs(errs[k]) > abs(errs[merged[-1]]):
+                    merged[-1] = k
+            else:
+                merged.append(k)
+        ext = merged
         # Refine each extremum by golden-section search on |err| in its grid neighbourhood.
         step = 2 * a / grid_n
         refined = []
@@ -184,30 +200,42 @@ def golden_max(f, lo, hi, iters=60):
     return max(cands, key=f)
 
 
+def dd_table(bits_j):
+    """T_HI[j] = 2^(j/N) rounded to a double and T_LO[j] = the rest rounded, j = 0…N−1."""
+    hi, lo = [], []
+    for j in range(1 << bits_j):
+        t = (LN2 * j / (1 << bits_j)).exp()  # 2^(j/N), 80 digits
+        t_hi = to_double(t)
+        hi.append(t_hi)
+        lo.append(to_double(t - D(t_hi)))
+    return hi, lo
+
+
 def derive():
+    """The text of exp_constants.txt and of exp_table.rs."""
     lines = []
-    log2e = to_double(1 / LN2)
-    ln2_hi = round_to_bits(LN2, LN2_HI_BITS)
-    ln2_hi_f = to_double(ln2_hi)
-    assert D(ln2_hi_f) == ln2_hi, "LN2_HI must be a double exactly"
-    ln2_lo_f = to_double(LN2 - ln2_hi)
-    lines.append(("LOG2_E", log2e))
-    lines.append(("LN2_HI", ln2_hi_f))
-    lines.append(("LN2_LO", ln2_lo_f))
-    # The kernel needs C0 = 1/2 exactly (it adds r²/2 without rounding error). The free fit has
-    # C0 = 1/2 − tiny: fix C0 = 1/2 and refit the others to it, then round them to nearest.
-    # (The rounding of C1 then dominates the error: 2^-60; refitting C2… to a rounded C1 would
-    # have to cancel δ·r³ with r⁴·q(r), which the alternation method cannot do near r = 0.)
-    c, _, pts = remez(DEGREE, HALF_WIDTH)
-    assert to_double(c[0]) == 0.5
-    c, level, _ = remez(DEGREE, HALF_WIDTH, fixed=[D("0.5")], start=pts)
+    n = 1 << TABLE_BITS
+    inv_step = to_double(n / LN2)
+    step = LN2 / n
+    step_hi = round_to_bits(step, STEP_HI_BITS)
+    step_hi_f = to_double(step_hi)
+    assert D(step_hi_f) == step_hi, "STEP_HI must be a double exactly"
+    step_lo_f = to_double(step - step_hi)
+    lines.append(("INV_STEP", inv_step))
+    lines.append(("STEP_HI", step_hi_f))
+    lines.append(("STEP_LO", step_lo_f))
+    # C0 is fixed at 1/2 (the Taylor value): the fit's error, 2^-70.3, is far below the
+    # kernel's other errors either way. The start: m Chebyshev points, the one nearest 0 dropped.
+    m = DEGREE + 2
+    start = [HALF_WIDTH * D(math.cos(math.pi * (m - 1 - j + 0.5) / m)) for j in range(m)]
+    c, level, _ = remez(DEGREE, HALF_WIDTH, fixed=[D("0.5")], start=start)
     cf = [to_double(ci) for ci in c]
     for i, ci in enumerate(cf):
         lines.append((f"C{i}", ci))
     # Error of the polynomial with the rounded coefficients, in exact arithmetic.
     cd = [D(ci) for ci in cf]
-    m = 20000
-    worst = max(abs(rel_err(cd, HALF_WIDTH * (2 * D(i) / m - 1))) for i in range(m + 1))
+    grid = 20000
+    worst = max(abs(rel_err(cd, HALF_WIDTH * (2 * D(i) / grid - 1))) for i in range(grid + 1))
     out = [
         "# Constants of fmu-controller/src/exp.rs, written by fmu-controller/tools/derive_exp.py.",
         "# name, IEEE-754 bits, value (shortest round-trip decimal)",
@@ -216,8 +244,22 @@ def derive():
         out.append(f"{name} 0x{bits(v):016x} {v!r}")
     out.append(f"# polynomial: degree {DEGREE + 2} (P of degree {DEGREE}) on |r| <= {float(HALF_WIDTH)!r}")
     out.append(f"# minimax relative error (C0 = 1/2, exact others): 2^{math.log2(float(level)):.2f}")
-    out.append(f"# max relative error (rounded coefficients, 20001 points): 2^{math.log2(float(worst)):.2f}")
-    return "\n".join(out) + "\n"
+    out.append(f"# max relative error (rounded coefficients, {grid + 1} points): 2^{math.log2(float(worst)):.2f}")
+    hi, lo = dd_table(TABLE_BITS)
+    rs = [
+        "// Generated by fmu-controller/tools/derive_exp.py --write; do not edit.",
+        f"/// `2^(j/{n})` rounded to a double, `j = 0, 1, …, {n - 1}` (80-digit `decimal`).",
+        f"const T_HI: [f64; {n}] = [",
+    ]
+    rs += [f"    f64::from_bits(0x{bits(v):016x}), // {v!r}" for v in hi]
+    rs += [
+        "];",
+        f"/// `2^(j/{n}) − T_HI[j]` rounded to a double: `T_HI + T_LO` is `2^(j/{n})` to about 2⁻¹⁰⁶.",
+        f"const T_LO: [f64; {n}] = [",
+    ]
+    rs += [f"    f64::from_bits(0x{bits(v):016x}), // {v!r}" for v in lo]
+    rs.append("];")
+    return "\n".join(out) + "\n", "\n".join(rs) + "\n"
 
 
 def main():
@@ -225,16 +267,17 @@ def main():
     ap.add_argument("--write", action="store_true", help="rewrite exp_constants.txt")
     ap.add_argument("--check", action="store_true", help="compare with exp_constants.txt")
     args = ap.parse_args()
-    path = pathlib.Path(__file__).with_name("exp_constants.txt")
-    text = derive()
-    if args.write:
-        path.write_text(text)
-    elif args.check:
-        if path.read_text() != text:
-            sys.exit(f"{path} differs from the derivation")
-        print(f"{path}: matches the derivation")
-    else:
-        sys.stdout.write(text)
+    here = pathlib.Path(__file__)
+    outputs = dict(zip((here.with_name("exp_constants.txt"), here.with_name("exp_table.rs")), derive()))
+    for path, text in outputs.items():
+        if args.write:
+            path.write_text(text)
+        elif args.check:
+            if path.read_text() != text:
+                sys.exit(f"{path} differs from the derivation")
+            print(f"{path}: matches the derivation")
+        else:
+            sys.stdout.write(text)
 
 
 if __name__ == "__main__":
