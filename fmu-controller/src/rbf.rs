@@ -45,16 +45,97 @@ pub fn rbf_basis_libm(z: &[f64], centers: &DMatrix<f64>, width: f64, h: &mut DVe
     }
 }
 
-/// [`exponents`] compiled for AVX2 (the same operations, 4 nodes per instruction instead of
-/// 2): with it the 64-node layer takes 180 instead of 230 ns (`rbf_basis`, min of 40 runs,
-/// AMD EPYC, 2026-12-21).
+/// [`exponents`] with AVX2, 4 nodes per register: the 4 partial sums stay in a register over
+/// all the coordinates and are scaled before the one store, instead of `h` being loaded and
+/// stored once per coordinate. The operations and their order per node are those of
+/// [`exponents`] (`0 + d₀²` is `d₀²` exactly: a square is never `−0`), so the bits are too.
 ///
 /// # Safety
 /// The CPU must support AVX2 and FMA.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn exponents_avx2(z: &[f64], centers: &DMatrix<f64>, width: f64, h: &mut DVector<f64>) {
-    exponents(z, centers, width, h);
+    assert_eq!(z.len(), centers.ncols(), "z must have one entry per column");
+    assert_eq!(h.len(), centers.nrows(), "h must have one entry per row");
+    let (h, nodes) = (h.as_mut_slice(), centers.nrows());
+    let (c, blocks) = (centers.as_slice(), nodes / 4);
+    let scale = -1.0 / (width * width);
+    // A fixed dimension unrolls the loop over the coordinates (the controllers' 2n = 2, 4, 6).
+    // SAFETY (all four calls): the CPU has AVX2 (the caller's contract); the slices have the
+    // lengths the callee requires (checked above: z.len() columns, h.len() rows).
+    unsafe {
+        match z.len() {
+            2 => exponent_blocks::<2>(z.try_into().unwrap(), c, scale, h),
+            4 => exponent_blocks::<4>(z.try_into().unwrap(), c, scale, h),
+            6 => exponent_blocks::<6>(z.try_into().unwrap(), c, scale, h),
+            _ => exponent_blocks_any(z, c, scale, h),
+        }
+    }
+    for (i, hi) in h.iter_mut().enumerate().skip(4 * blocks) {
+        let mut sq = 0.0;
+        for (j, &zj) in z.iter().enumerate() {
+            let d = zj - c[j * nodes + i];
+            sq += d * d;
+        }
+        *hi = sq * scale;
+    }
+}
+
+/// The first `4·⌊len/4⌋` elements of [`exponents_avx2`] for a point of dimension `D`:
+/// `h[i] = scale·‖z − c_i‖²`, `c` the column-major centres (`D` columns of `h.len()` rows).
+///
+/// # Safety
+/// The CPU must support AVX2; `c.len() = D·h.len()`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn exponent_blocks<const D: usize>(z: &[f64; D], c: &[f64], scale: f64, h: &mut [f64]) {
+    use std::arch::x86_64::*;
+
+    let nodes = h.len();
+    // SAFETY: the loads read c[j·nodes + i..][..4] and the stores write h[i..][..4] with
+    // i + 4 ≤ nodes and j < D (c.len() = D·nodes); the CPU has AVX2 (the caller's contract).
+    unsafe {
+        let zv: [__m256d; D] = std::array::from_fn(|j| _mm256_set1_pd(z[j]));
+        let scale_v = _mm256_set1_pd(scale);
+        for i in (0..nodes / 4).map(|b| 4 * b) {
+            let square = |j: usize| {
+                let d = _mm256_sub_pd(zv[j], _mm256_loadu_pd(c.as_ptr().add(j * nodes + i)));
+                _mm256_mul_pd(d, d)
+            };
+            let sq = (1..D).fold(square(0), |sq, j| _mm256_add_pd(sq, square(j)));
+            _mm256_storeu_pd(h.as_mut_ptr().add(i), _mm256_mul_pd(sq, scale_v));
+        }
+    }
+}
+
+/// [`exponent_blocks`] for any dimension (the coordinates in a run-time loop).
+///
+/// # Safety
+/// The CPU must support AVX2; `c.len() = z.len()·h.len()`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn exponent_blocks_any(z: &[f64], c: &[f64], scale: f64, h: &mut [f64]) {
+    use std::arch::x86_64::*;
+
+    let nodes = h.len();
+    // SAFETY: as in `exponent_blocks`, with j < z.len().
+    unsafe {
+        let scale_v = _mm256_set1_pd(scale);
+        for i in (0..nodes / 4).map(|b| 4 * b) {
+            let square = |j: usize| {
+                let column = _mm256_loadu_pd(c.as_ptr().add(j * nodes + i));
+                let d = _mm256_sub_pd(_mm256_set1_pd(z[j]), column);
+                _mm256_mul_pd(d, d)
+            };
+            // 0 + d₀² is d₀² (a square is never −0); with no coordinate, 0.
+            let sq = match z.len() {
+                0 => _mm256_setzero_pd(),
+                n => (1..n).fold(square(0), |sq, j| _mm256_add_pd(sq, square(j))),
+            };
+            _mm256_storeu_pd(h.as_mut_ptr().add(i), _mm256_mul_pd(sq, scale_v));
+        }
+    }
 }
 
 /// `h_i = −‖z − c_i‖²/b²`. The centres are column-major, so the loop over the nodes is the
@@ -139,6 +220,41 @@ mod tests {
                         libm[i]
                     );
                     assert!(ours[i] >= 0.0 && ours[i] <= 1.0);
+                }
+            }
+        }
+    }
+
+    /// The AVX2 form of the exponents gives the bits of the portable one, for node counts that
+    /// are and are not multiples of 4 and for 0 to 5 coordinates.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_exponents_equal_the_portable_ones() {
+        if !crate::exp::has_avx2_fma() {
+            return;
+        }
+        let mut s = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut u = move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for rows in [0, 1, 3, 4, 5, 32, 63, 64] {
+            for dim in 0..=5 {
+                let centers = DMatrix::from_fn(rows, dim, |_, _| 3.0 * u());
+                let z: Vec<f64> = (0..dim).map(|_| 3.0 * u()).collect();
+                let width = 0.1 + 5.0 * u().abs();
+                let (mut a, mut b) = (DVector::zeros(rows), DVector::zeros(rows));
+                exponents(&z, &centers, width, &mut a);
+                // SAFETY: the CPU has AVX2 and FMA (checked above).
+                unsafe { exponents_avx2(&z, &centers, width, &mut b) };
+                for i in 0..rows {
+                    assert_eq!(
+                        a[i].to_bits(),
+                        b[i].to_bits(),
+                        "rows {rows}, dim {dim}, node {i}"
+                    );
                 }
             }
         }
