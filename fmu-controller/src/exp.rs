@@ -313,28 +313,39 @@ mod avx2 {
         }
     }
 
-    /// `exp` of 4 elements in place; lanes outside the kernel's range (rare in the RBF layers)
-    /// are recomputed by the scalar special-case path.
+    /// `exp` of 4 elements in place.
     #[inline(always)]
     fn exp4(block: &mut [f64; 4]) {
         // SAFETY: only called from `exp_in_place` (AVX2 and FMA available, compiled for them);
-        // the loads and stores access the 4 elements of `block`.
+        // the load reads the 4 elements of `block`.
+        unsafe { exp4_into(_mm256_loadu_pd(block.as_ptr()), block) }
+    }
+
+    /// `exp` of the 4 lanes of `x` into `out`, the bits of [`super::exp`] in every lane; lanes
+    /// outside the kernel's range (rare in the RBF layers) are recomputed by the scalar
+    /// special-case path. For callers that have the arguments in a register (the RBF layer).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA, and the caller must be compiled for them (this is
+    /// inlined into it).
+    #[inline(always)]
+    pub(crate) unsafe fn exp4_into(x: __m256d, out: &mut [f64; 4]) {
+        // SAFETY: the caller's contract; the store writes the 4 elements of `out`.
         unsafe {
-            let xv = _mm256_loadu_pd(block.as_ptr());
             // Not |x| < FAST_LIMIT (NaN included): one compare and one test on the fast path.
-            let abs = _mm256_andnot_pd(_mm256_set1_pd(-0.0), xv);
+            let abs = _mm256_andnot_pd(_mm256_set1_pd(-0.0), x);
             let outside = _mm256_cmp_pd::<_CMP_NLT_UQ>(abs, _mm256_set1_pd(FAST_LIMIT));
-            let y = exp_kernel(F64x4(xv)).0;
+            let y = exp_kernel(F64x4(x)).0;
             if _mm256_testz_pd(outside, outside) == 0 {
-                fix_lanes(block, y, _mm256_movemask_pd(outside)); // AVX2 + FMA: as above
+                fix_lanes(out, x, y, _mm256_movemask_pd(outside));
             } else {
-                _mm256_storeu_pd(block.as_mut_ptr(), y);
+                _mm256_storeu_pd(out.as_mut_ptr(), y);
             }
         }
     }
 
-    /// Stores the kernel's results `y` into `block` except in the lanes whose bit in `outside`
-    /// is set, which get the `exp` of their argument (still in `block`) by the scalar
+    /// Stores the kernel's results `y` into `out` except in the lanes whose bit in `outside` is
+    /// set, which get the `exp` of their argument (that lane of `x`) by the scalar
     /// special-case path.
     ///
     /// # Safety
@@ -342,19 +353,26 @@ mod avx2 {
     #[cold]
     #[inline(never)]
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn fix_lanes(block: &mut [f64; 4], y: __m256d, outside: i32) {
-        let mut kernel = [0.0; 4];
-        // SAFETY: stores 4 doubles into `kernel` (the CPU has AVX, the caller's contract).
-        unsafe { _mm256_storeu_pd(kernel.as_mut_ptr(), y) };
-        for (lane, (b, k)) in block.iter_mut().zip(kernel).enumerate() {
-            *b = if outside & (1 << lane) != 0 {
-                exp_outside_fast_range(*b)
+    unsafe fn fix_lanes(out: &mut [f64; 4], x: __m256d, y: __m256d, outside: i32) {
+        let (mut args, mut kernel) = ([0.0; 4], [0.0; 4]);
+        // SAFETY: stores 4 doubles into each array (the CPU has AVX, the caller's contract).
+        unsafe {
+            _mm256_storeu_pd(args.as_mut_ptr(), x);
+            _mm256_storeu_pd(kernel.as_mut_ptr(), y);
+        }
+        for (lane, o) in out.iter_mut().enumerate() {
+            *o = if outside & (1 << lane) != 0 {
+                exp_outside_fast_range(args[lane])
             } else {
-                k
+                kernel[lane]
             };
         }
     }
 }
+
+/// [`exp`] of 4 AVX2 lanes into `out` (see `avx2::exp4_into`).
+#[cfg(target_arch = "x86_64")]
+pub(crate) use avx2::exp4_into;
 
 #[cfg(test)]
 mod tests {

@@ -2,7 +2,8 @@
 //!
 //! A layer is `H_i(z) = exp(−‖z − c_i‖²/b²)` for the centres `c_i` (the rows of an `Nc × dim`
 //! matrix). [`rbf_basis`] computes all the arguments `−‖z − c_i‖²/b²` first, then their
-//! exponentials in one [`exp_in_place`] call (4 at a time with AVX2 + FMA, see [`crate::exp`]).
+//! exponentials in one [`exp_in_place`] call; with AVX2 + FMA both in one pass, 4 nodes at a
+//! time, each block's exponentials taken in registers (the same bits, see [`crate::exp`]).
 //! [`rbf_basis_libm`] is the same with the platform's `f64::exp`, kept as the reference.
 
 use nalgebra::{DMatrix, DVector};
@@ -25,11 +26,9 @@ pub fn rbf_basis(z: &[f64], centers: &DMatrix<f64>, width: f64, h: &mut DVector<
     #[cfg(target_arch = "x86_64")]
     if crate::exp::has_avx2_fma() {
         // SAFETY: the CPU has AVX2 and FMA.
-        unsafe { exponents_avx2(z, centers, width, h) };
-    } else {
-        exponents(z, centers, width, h);
+        unsafe { exponents_avx2::<true>(z, centers, width, h) };
+        return;
     }
-    #[cfg(not(target_arch = "x86_64"))]
     exponents(z, centers, width, h);
     exp_in_place(h.as_mut_slice());
 }
@@ -45,30 +44,37 @@ pub fn rbf_basis_libm(z: &[f64], centers: &DMatrix<f64>, width: f64, h: &mut DVe
     }
 }
 
-/// [`exponents`] with AVX2, 4 nodes per register: the 4 partial sums stay in a register over
-/// all the coordinates and are scaled before the one store, instead of `h` being loaded and
-/// stored once per coordinate. The operations and their order per node are those of
-/// [`exponents`] (`0 + d₀²` is `d₀²` exactly: a square is never `−0`), so the bits are too.
+/// [`exponents`] with AVX2, 4 nodes per register, and with `EXP` their exponentials too (the
+/// bits of [`exp_in_place`] on the exponents: the rest of [`rbf_basis`]). The 4 partial sums
+/// stay in a register over all the coordinates and are scaled (and exponentiated) before the
+/// one store, instead of `h` being loaded and stored once per coordinate and once more for the
+/// exponentials. The operations and their order per node are those of [`exponents`]
+/// (`0 + d₀²` is `d₀²` exactly: a square is never `−0`), so the bits are too.
 ///
 /// # Safety
 /// The CPU must support AVX2 and FMA.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn exponents_avx2(z: &[f64], centers: &DMatrix<f64>, width: f64, h: &mut DVector<f64>) {
+unsafe fn exponents_avx2<const EXP: bool>(
+    z: &[f64],
+    centers: &DMatrix<f64>,
+    width: f64,
+    h: &mut DVector<f64>,
+) {
     assert_eq!(z.len(), centers.ncols(), "z must have one entry per column");
     assert_eq!(h.len(), centers.nrows(), "h must have one entry per row");
     let (h, nodes) = (h.as_mut_slice(), centers.nrows());
     let (c, blocks) = (centers.as_slice(), nodes / 4);
     let scale = -1.0 / (width * width);
     // A fixed dimension unrolls the loop over the coordinates (the controllers' 2n = 2, 4, 6).
-    // SAFETY (all four calls): the CPU has AVX2 (the caller's contract); the slices have the
-    // lengths the callee requires (checked above: z.len() columns, h.len() rows).
+    // SAFETY (all four calls): the CPU has AVX2 and FMA (the caller's contract); the slices
+    // have the lengths the callee requires (checked above: z.len() columns, h.len() rows).
     unsafe {
         match z.len() {
-            2 => exponent_blocks::<2>(z.try_into().unwrap(), c, scale, h),
-            4 => exponent_blocks::<4>(z.try_into().unwrap(), c, scale, h),
-            6 => exponent_blocks::<6>(z.try_into().unwrap(), c, scale, h),
-            _ => exponent_blocks_any(z, c, scale, h),
+            2 => exponent_blocks::<2, EXP>(z.try_into().unwrap(), c, scale, h),
+            4 => exponent_blocks::<4, EXP>(z.try_into().unwrap(), c, scale, h),
+            6 => exponent_blocks::<6, EXP>(z.try_into().unwrap(), c, scale, h),
+            _ => exponent_blocks_any::<EXP>(z, c, scale, h),
         }
     }
     for (i, hi) in h.iter_mut().enumerate().skip(4 * blocks) {
@@ -77,7 +83,29 @@ unsafe fn exponents_avx2(z: &[f64], centers: &DMatrix<f64>, width: f64, h: &mut 
             let d = zj - c[j * nodes + i];
             sq += d * d;
         }
-        *hi = sq * scale;
+        *hi = if EXP {
+            crate::exp::exp(sq * scale)
+        } else {
+            sq * scale
+        };
+    }
+}
+
+/// Writes the 4 results `v` of a block to `out`: stored, or with `EXP` exponentiated.
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA, and the caller must be compiled for them.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn emit<const EXP: bool>(v: std::arch::x86_64::__m256d, out: &mut [f64]) {
+    let out: &mut [f64; 4] = out.try_into().expect("a block of 4");
+    // SAFETY: the caller's contract; the store writes the 4 elements of `out`.
+    unsafe {
+        if EXP {
+            crate::exp::exp4_into(v, out);
+        } else {
+            std::arch::x86_64::_mm256_storeu_pd(out.as_mut_ptr(), v);
+        }
     }
 }
 
@@ -89,7 +117,12 @@ unsafe fn exponents_avx2(z: &[f64], centers: &DMatrix<f64>, width: f64, h: &mut 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[inline]
-unsafe fn exponent_blocks<const D: usize>(z: &[f64; D], c: &[f64], scale: f64, h: &mut [f64]) {
+unsafe fn exponent_blocks<const D: usize, const EXP: bool>(
+    z: &[f64; D],
+    c: &[f64],
+    scale: f64,
+    h: &mut [f64],
+) {
     use std::arch::x86_64::*;
 
     let nodes = h.len();
@@ -104,7 +137,7 @@ unsafe fn exponent_blocks<const D: usize>(z: &[f64; D], c: &[f64], scale: f64, h
                 _mm256_mul_pd(d, d)
             };
             let sq = (1..D).fold(square(0), |sq, j| _mm256_add_pd(sq, square(j)));
-            _mm256_storeu_pd(h.as_mut_ptr().add(i), _mm256_mul_pd(sq, scale_v));
+            emit::<EXP>(_mm256_mul_pd(sq, scale_v), &mut h[i..i + 4]);
         }
     }
 }
@@ -115,7 +148,7 @@ unsafe fn exponent_blocks<const D: usize>(z: &[f64; D], c: &[f64], scale: f64, h
 /// The CPU must support AVX2; `c.len() = z.len()·h.len()`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn exponent_blocks_any(z: &[f64], c: &[f64], scale: f64, h: &mut [f64]) {
+unsafe fn exponent_blocks_any<const EXP: bool>(z: &[f64], c: &[f64], scale: f64, h: &mut [f64]) {
     use std::arch::x86_64::*;
 
     let nodes = h.len();
@@ -133,7 +166,7 @@ unsafe fn exponent_blocks_any(z: &[f64], c: &[f64], scale: f64, h: &mut [f64]) {
                 0 => _mm256_setzero_pd(),
                 n => (1..n).fold(square(0), |sq, j| _mm256_add_pd(sq, square(j))),
             };
-            _mm256_storeu_pd(h.as_mut_ptr().add(i), _mm256_mul_pd(sq, scale_v));
+            emit::<EXP>(_mm256_mul_pd(sq, scale_v), &mut h[i..i + 4]);
         }
     }
 }
@@ -225,7 +258,8 @@ mod tests {
         }
     }
 
-    /// The AVX2 form of the exponents gives the bits of the portable one, for node counts that
+    /// The AVX2 form of the exponents gives the bits of the portable one, and the fused form of
+    /// [`rbf_basis`] those of the exponents followed by [`exp_in_place`], for node counts that
     /// are and are not multiples of 4 and for 0 to 5 coordinates.
     #[cfg(target_arch = "x86_64")]
     #[test]
@@ -248,12 +282,22 @@ mod tests {
                 let (mut a, mut b) = (DVector::zeros(rows), DVector::zeros(rows));
                 exponents(&z, &centers, width, &mut a);
                 // SAFETY: the CPU has AVX2 and FMA (checked above).
-                unsafe { exponents_avx2(&z, &centers, width, &mut b) };
+                unsafe { exponents_avx2::<false>(&z, &centers, width, &mut b) };
                 for i in 0..rows {
                     assert_eq!(
                         a[i].to_bits(),
                         b[i].to_bits(),
-                        "rows {rows}, dim {dim}, node {i}"
+                        "exponent: rows {rows}, dim {dim}, node {i}"
+                    );
+                }
+                // The fused form is the exponents followed by `exp_in_place`.
+                exp_in_place(a.as_mut_slice());
+                rbf_basis(&z, &centers, width, &mut b);
+                for i in 0..rows {
+                    assert_eq!(
+                        a[i].to_bits(),
+                        b[i].to_bits(),
+                        "basis: rows {rows}, dim {dim}, node {i}"
                     );
                 }
             }
