@@ -52,20 +52,23 @@
 //! hardware (or when not inlined into code compiled for FMA) `mul_add` is the libm `fma`
 //! call: correct, only slower.
 //!
-//! Speed (min of 40 runs, AMD EPYC, 2026-12-21): `exp_in_place` of 64 arguments 118 ns; the
-//! 64-node RBF layer 165 ns with it, 440 ns with `f64::exp` (`cargo bench -p bench`, rows
-//! "RBF basis, 64 actor nodes").
+//! Cost (callgrind, `bench`'s `floor` binary, 2026-12-21): the AVX2 loop takes about 40
+//! instructions per block of 4 (two gathers, 9 FMAs; LLVM rematerialises some of the 13
+//! constants for want of registers), about 10 per value; the two RBF layers of a
+//! closed-loop step (96 nodes, exponents and `exp` fused, see [`crate::rbf`]) about 1 520
+//! instructions, against about 2 560 with the previous Cody–Waite kernel (degree-12
+//! polynomial, about 16 per value) and separate passes.
 //!
 //! Measured against the platform's `f64::exp` (glibc 2.36, x86-64):
 //! - `accuracy_against_the_platform_exp` (about 200 000 arguments over `[−745, 710]`, the RBF
-//!   range, every binade, the special values): at most 1 ulp, 0.35 % of the results differ;
+//!   range, every binade, the special values): at most 1 ulp, 0.30 % of the results differ;
 //! - `accuracy_long` (`cargo test -p fmu-controller --lib --release -- --ignored accuracy_long`,
 //!   10⁷ random arguments over `[−745, 710]` and a dense grid of 10⁷ over the RBF range
-//!   `[−60, 0]`): at most 1 ulp, 0.26 % (random) and 0.24 % (grid) of the results differ.
+//!   `[−60, 0]`): at most 1 ulp, 0.19 % (random) and 0.18 % (grid) of the results differ.
 //!
-//! Where the two differ, `f64::exp` is the correctly rounded one 3 times in 4 (checked against
-//! 60-digit `decimal` on 1000 cases over `[−60, 10]`): glibc's error bound is 0.51 ulp, ours
-//! about 0.53.
+//! (The previous kernel, bounded by about 0.53 ulp: 0.35 %, 0.26 % and 0.24 %.) glibc's error
+//! bound is 0.51 ulp, ours about 0.51: where the two differ, either may be the correctly
+//! rounded one (not re-checked against `decimal` for this kernel).
 
 use std::ops::{Add, Mul, Neg, Sub};
 
@@ -559,7 +562,7 @@ mod tests {
         let (max, differ, n) = compare(args);
         eprintln!("{n} arguments: max {max} ulp, {differ} differ");
         assert!(n >= 200_000);
-        assert!(differ * 100 < n, "{differ} of {n} differ"); // < 1 % (measured 0.35 %)
+        assert!(differ * 100 < n, "{differ} of {n} differ"); // < 1 % (measured 0.30 %)
     }
 
     /// `cargo test -p fmu-controller --lib --release -- --ignored accuracy_long --nocapture`
