@@ -152,7 +152,10 @@ fn fmu_open_knows_binary_resources_and_variables() {
     // The library is loaded lazily; this one is garbage, so loading fails, naming the file.
     let err = fmu.instantiate("i", false).unwrap_err();
     match &err {
-        ImportError::Load { path, .. } => assert_eq!(path, fmu.binary_path()),
+        // Refused by the ELF check before the loader where there is one.
+        ImportError::Load { path, .. } | ImportError::InvalidBinary { path, .. } => {
+            assert_eq!(path, fmu.binary_path())
+        }
         other => panic!("{other:?}"),
     }
     let dir = fmu.dir().to_owned();
@@ -403,5 +406,91 @@ fn missing_binary_bad_description_and_no_cosimulation() {
     write_zip(&p, &[Entry::File("modelDescription.xml", b"\xff\xfe<\x00")]);
     let err = Fmu::open_with(&p, &s.options()).unwrap_err();
     assert!(matches!(err, ImportError::NotUtf8 { .. }), "{err:?}");
+    assert_eq!(s.listing(), ["work"]);
+}
+
+/// Set the uncompressed size of entry `name` in both its local and its central directory header
+/// (a lying archive: what zip bombs do).
+fn patch_declared_size(path: &Path, name: &str, size: u32) {
+    let mut bytes = fs::read(path).unwrap();
+    let find = |bytes: &[u8], sig: &[u8], name_at: usize| -> Vec<usize> {
+        (0..bytes.len() - name_at - name.len())
+            .filter(|&i| {
+                bytes[i..].starts_with(sig) && bytes[i + name_at..].starts_with(name.as_bytes())
+            })
+            .collect()
+    };
+    let local = find(&bytes, b"PK\x03\x04", 30);
+    let central = find(&bytes, b"PK\x01\x02", 46);
+    assert_eq!((local.len(), central.len()), (1, 1), "{name}");
+    bytes[local[0] + 22..local[0] + 26].copy_from_slice(&size.to_le_bytes());
+    bytes[central[0] + 24..central[0] + 28].copy_from_slice(&size.to_le_bytes());
+    fs::write(path, bytes).unwrap();
+}
+
+/// Issue 15, item 10: declared sizes are checked before anything is written, and an entry that
+/// inflates past its declared size is stopped there (a bomb wrote 4 GiB before the total cap).
+#[test]
+fn declared_sizes_are_checked_first_and_enforced_while_inflating() {
+    let s = Scratch::new();
+    let zeros = vec![0u8; 1 << 20];
+
+    // Declares 3 GiB: refused before the temporary directory is even made.
+    let declared_big = s.path("declared.fmu");
+    write_zip(
+        &declared_big,
+        &[
+            Entry::File("modelDescription.xml", MD.as_bytes()),
+            Entry::File("resources/zeros.bin", &zeros),
+        ],
+    );
+    patch_declared_size(&declared_big, "resources/zeros.bin", 3 << 30);
+    let err = Archive::open_with(&declared_big, &s.options()).unwrap_err();
+    assert!(
+        matches!(err, ImportError::TooLarge { limit, .. } if limit == 1 << 30),
+        "{err:?}"
+    );
+    assert_eq!(s.listing(), ["work"]);
+
+    // Declares 10 bytes, inflates to 1 MiB: stopped after 11 bytes, everything removed.
+    let lying = s.path("lying.fmu");
+    write_zip(
+        &lying,
+        &[
+            Entry::File("modelDescription.xml", MD.as_bytes()),
+            Entry::File("resources/zeros.bin", &zeros),
+        ],
+    );
+    patch_declared_size(&lying, "resources/zeros.bin", 10);
+    let err = Archive::open_with(&lying, &s.options()).unwrap_err();
+    match &err {
+        ImportError::UnsafeEntry { entry, reason, .. } => {
+            assert_eq!(entry, "resources/zeros.bin");
+            assert_eq!(*reason, "inflates to more than its declared size");
+        }
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(s.listing(), ["work"]);
+}
+
+#[test]
+fn any_archive_can_be_extracted_with_the_same_checks() {
+    let s = Scratch::new();
+    let ssp = s.path("system.fmu");
+    write_zip(&ssp, &[Entry::File("SystemStructure.ssd", b"<x/>")]);
+    let (dir, root) =
+        fmi2::import::extract_zip(&ssp, &s.options(), "ssp-", "SystemStructure.ssd").unwrap();
+    assert_eq!(fs::read(root.join("SystemStructure.ssd")).unwrap(), b"<x/>");
+    drop(dir);
+    assert!(!root.exists());
+    let err = fmi2::import::extract_zip(&ssp, &s.options(), "ssp-", "Other.ssd").unwrap_err();
+    assert!(
+        matches!(&err, ImportError::MissingEntry { entry, .. } if entry == "Other.ssd"),
+        "{err:?}"
+    );
+    assert_eq!(
+        err.to_string(),
+        format!("{}: no Other.ssd at the root of the archive", ssp.display())
+    );
     assert_eq!(s.listing(), ["work"]);
 }

@@ -26,7 +26,14 @@ fn loading_a_non_library_file_is_a_clear_error() {
     let path = dir.path().join("notalib.so");
     fs::write(&path, "just text").unwrap();
     let err = Library::load(&path).unwrap_err();
-    assert!(matches!(err, ImportError::Load { .. }), "{err:?}");
+    // Refused by the ELF check on Linux, by the loader elsewhere.
+    assert!(
+        matches!(
+            err,
+            ImportError::Load { .. } | ImportError::InvalidBinary { .. }
+        ),
+        "{err:?}"
+    );
     let msg = err.to_string();
     assert!(msg.contains("cannot load shared library"), "{msg}");
     assert!(msg.contains("notalib.so"), "{msg}");
@@ -81,6 +88,42 @@ fn a_library_missing_one_function_names_it() {
         ),
         "{err:?}"
     );
+}
+
+/// Issue 15, item 6: a truncated binary was mapped by the loader and the process died of SIGBUS
+/// when the missing part was touched. It is refused before `dlopen`, with the reason.
+#[cfg(target_os = "linux")]
+#[test]
+fn a_truncated_binary_is_refused_before_it_is_loaded() {
+    let whole = fs::read(fake_so()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    for (i, keep) in [whole.len() / 2, whole.len() / 20, 40, 3]
+        .into_iter()
+        .enumerate()
+    {
+        let so = dir.path().join(format!("cut{i}.{LIBRARY_EXTENSION}"));
+        fs::write(&so, &whole[..keep]).unwrap();
+        let err = Library::load(&so).unwrap_err();
+        let ImportError::InvalidBinary { path, reason } = &err else {
+            panic!("{keep} of {} bytes: {err:?}", whole.len());
+        };
+        assert_eq!(path, &so);
+        let expected = if keep < 4 { "ELF magic" } else { "truncated" };
+        assert!(reason.contains(expected), "{keep} bytes: {reason}");
+        assert!(
+            err.to_string().contains("cannot load shared library"),
+            "{err}"
+        );
+    }
+    // The same binary whole loads, and a foreign machine type is named.
+    Library::load(fake_so()).unwrap();
+    let mut foreign = whole.clone();
+    foreign[18] = 0x28; // EM_ARM
+    foreign[19] = 0;
+    let so = dir.path().join(format!("arm.{LIBRARY_EXTENSION}"));
+    fs::write(&so, &foreign).unwrap();
+    let err = Library::load(&so).unwrap_err().to_string();
+    assert!(err.contains("ELF machine 40"), "{err}");
 }
 
 // ---------------------------------------------------------------------------------------------

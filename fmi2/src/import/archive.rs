@@ -4,7 +4,9 @@
 //! Extraction is defensive, because an FMU is a file from somewhere else: every entry is checked
 //! before anything is written, and an archive with an absolute path, a `..` component, a
 //! symbolic link, more than [`ExtractOptions::max_entries`] entries or more than
-//! [`ExtractOptions::max_total_size`] unpacked bytes is refused as a whole. Nothing is ever
+//! [`ExtractOptions::max_total_size`] unpacked bytes (as declared in the central directory,
+//! checked before anything is written, and as really inflated, counted while writing) is refused
+//! as a whole. [`extract_zip`] applies the same checks to any archive (the orchestrator's `.ssp`). Nothing is ever
 //! written outside the temporary directory: entries are plain relative paths below it, the
 //! directory starts empty and never contains a link, and files are created with `create_new`.
 
@@ -79,33 +81,7 @@ impl Archive {
             });
         }
 
-        let file = File::open(path).map_err(|e| io_error(path, e))?;
-        let mut zip = zip::ZipArchive::new(io::BufReader::new(file)).map_err(|source| {
-            ImportError::NotZip {
-                path: path.to_owned(),
-                source,
-            }
-        })?;
-        let plan = plan_extraction(&mut zip, path, options)?;
-
-        let mut builder = tempfile::Builder::new();
-        builder.prefix("fmi2-fmu-");
-        let temp = match &options.temp_parent {
-            Some(parent) => builder.tempdir_in(parent),
-            None => builder.tempdir(),
-        }
-        .map_err(|e| {
-            io_error(
-                options
-                    .temp_parent
-                    .as_deref()
-                    .unwrap_or(Path::new("$TMPDIR")),
-                e,
-            )
-        })?;
-        let root = fs::canonicalize(temp.path()).map_err(|e| io_error(temp.path(), e))?;
-        // On error `temp` drops here and removes whatever was written.
-        extract(&mut zip, path, &root, &plan, options.max_total_size)?;
+        let (temp, root) = extract_zip(path, options, "fmi2-fmu-", MODEL_DESCRIPTION)?;
         Ok(Archive {
             root,
             source: fs::canonicalize(path).unwrap_or_else(|_| path.to_owned()),
@@ -134,6 +110,48 @@ impl Archive {
     }
 }
 
+/// Extract any zip archive (an FMU, an SSP) into a new private temporary directory named
+/// `prefix…`, with the checks described in the [module documentation](self): entry count and the
+/// declared sizes of all entries are checked against `options` before anything is written, and
+/// the bytes really inflated are counted while writing (an entry that inflates past its declared
+/// size, or the total past the limit, stops the extraction). `required` is a file that must be at
+/// the archive's root. Returns the directory (removed when dropped) and its canonical path; on
+/// error whatever was written is removed.
+pub fn extract_zip(
+    path: &Path,
+    options: &ExtractOptions,
+    prefix: &str,
+    required: &str,
+) -> Result<(TempDir, PathBuf), ImportError> {
+    let file = File::open(path).map_err(|e| io_error(path, e))?;
+    let mut zip =
+        zip::ZipArchive::new(io::BufReader::new(file)).map_err(|source| ImportError::NotZip {
+            path: path.to_owned(),
+            source,
+        })?;
+    let plan = plan_extraction(&mut zip, path, options, required)?;
+
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(prefix);
+    let temp = match &options.temp_parent {
+        Some(parent) => builder.tempdir_in(parent),
+        None => builder.tempdir(),
+    }
+    .map_err(|e| {
+        io_error(
+            options
+                .temp_parent
+                .as_deref()
+                .unwrap_or(Path::new("$TMPDIR")),
+            e,
+        )
+    })?;
+    let root = fs::canonicalize(temp.path()).map_err(|e| io_error(temp.path(), e))?;
+    // On error `temp` drops here and removes whatever was written.
+    extract(&mut zip, path, &root, &plan, options.max_total_size)?;
+    Ok((temp, root))
+}
+
 fn io_error(path: &Path, e: io::Error) -> ImportError {
     if e.kind() == io::ErrorKind::NotFound {
         ImportError::NotFound {
@@ -152,6 +170,8 @@ struct Planned {
     index: usize,
     target: PathBuf,
     is_dir: bool,
+    /// The uncompressed size the central directory declares.
+    declared: u64,
 }
 
 /// Check every entry before writing anything.
@@ -159,6 +179,7 @@ fn plan_extraction<R: Read + io::Seek>(
     zip: &mut zip::ZipArchive<R>,
     archive: &Path,
     options: &ExtractOptions,
+    required: &str,
 ) -> Result<Vec<Planned>, ImportError> {
     if zip.len() > options.max_entries {
         return Err(ImportError::TooManyEntries {
@@ -169,7 +190,7 @@ fn plan_extraction<R: Read + io::Seek>(
     }
     let mut plan = Vec::with_capacity(zip.len());
     let mut declared: u64 = 0;
-    let mut has_model_description = false;
+    let mut has_required = false;
     for index in 0..zip.len() {
         let entry = zip.by_index_raw(index).map_err(|source| ImportError::Zip {
             archive: archive.to_owned(),
@@ -209,18 +230,26 @@ fn plan_extraction<R: Read + io::Seek>(
             }
             return Err(unsafe_entry("empty file name"));
         }
-        if !is_dir && target == Path::new(MODEL_DESCRIPTION) {
-            has_model_description = true;
+        if !is_dir && target == Path::new(required) {
+            has_required = true;
         }
         plan.push(Planned {
             index,
             target,
             is_dir,
+            declared: entry.size(),
         });
     }
-    if !has_model_description {
-        return Err(ImportError::MissingModelDescription {
-            path: archive.to_owned(),
+    if !has_required {
+        return Err(if required == MODEL_DESCRIPTION {
+            ImportError::MissingModelDescription {
+                path: archive.to_owned(),
+            }
+        } else {
+            ImportError::MissingEntry {
+                archive: archive.to_owned(),
+                entry: required.to_owned(),
+            }
         });
     }
     Ok(plan)
@@ -296,17 +325,22 @@ fn extract<R: Read + io::Seek>(
                     io_error(&dest, e)
                 }
             })?;
-        // The declared sizes were checked already; this enforces the limit on what the data
-        // really inflates to.
-        let copied = io::copy(
-            &mut (&mut entry).take(remaining.saturating_add(1)),
-            &mut out,
-        )
-        .map_err(|e| ImportError::Zip {
-            archive: archive.to_owned(),
-            entry: p.target.display().to_string(),
-            source: e.into(),
-        })?;
+        // The declared sizes were checked already; this enforces them (and the limit) on what
+        // the data really inflates to, so no more than the checked total is ever written.
+        let allowed = remaining.min(p.declared);
+        let copied = io::copy(&mut (&mut entry).take(allowed.saturating_add(1)), &mut out)
+            .map_err(|e| ImportError::Zip {
+                archive: archive.to_owned(),
+                entry: p.target.display().to_string(),
+                source: e.into(),
+            })?;
+        if copied > p.declared {
+            return Err(ImportError::UnsafeEntry {
+                archive: archive.to_owned(),
+                entry: p.target.display().to_string(),
+                reason: "inflates to more than its declared size",
+            });
+        }
         if copied > remaining {
             return Err(ImportError::TooLarge {
                 archive: archive.to_owned(),

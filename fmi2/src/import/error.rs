@@ -170,6 +170,14 @@ pub enum ImportError {
         /// The archive or directory.
         path: PathBuf,
     },
+    /// A file that must be at the root of an archive is not there.
+    #[error("{}: no {entry} at the root of the archive", archive.display())]
+    MissingEntry {
+        /// The archive.
+        archive: PathBuf,
+        /// The file that is missing, e.g. `SystemStructure.ssd`.
+        entry: String,
+    },
     /// `modelDescription.xml` is not UTF-8 text.
     #[error("{}: not UTF-8 text (FMI 2.0 requires UTF-8)", path.display())]
     NotUtf8 {
@@ -203,6 +211,15 @@ pub enum ImportError {
     MissingBinary {
         /// The expected path, `binaries/<platform>/<modelIdentifier>.<ext>`.
         path: PathBuf,
+    },
+    /// The binary was refused before it was loaded: not an ELF shared library for this
+    /// platform, or truncated (a program header or segment past the end of the file).
+    #[error("cannot load shared library {}: {reason}", path.display())]
+    InvalidBinary {
+        /// The library.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
     },
     /// The shared library could not be loaded.
     #[error("cannot load shared library {}: {source}", path.display())]

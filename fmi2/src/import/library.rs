@@ -274,6 +274,17 @@ impl Library {
             path: path.to_owned(),
             source,
         };
+        // A truncated or foreign binary would be mapped and then kill the process (SIGBUS);
+        // refuse it first. A bare name (no such file here) is left to the loader's search path.
+        #[cfg(all(unix, not(target_os = "macos")))]
+        if path.is_file() {
+            super::elf::check_shared_library(path).map_err(|reason| {
+                ImportError::InvalidBinary {
+                    path: path.to_owned(),
+                    reason,
+                }
+            })?;
+        }
         #[cfg(unix)]
         // SAFETY: loading a library runs its initialisers, which is inherent to importing an FMU
         // (documented above). RTLD_LOCAL keeps its symbols out of the global namespace, so several

@@ -27,6 +27,8 @@
 
 pub mod archive;
 mod booleans;
+#[cfg(all(unix, not(target_os = "macos")))]
+mod elf;
 mod error;
 mod instance;
 pub mod library;
@@ -35,13 +37,14 @@ mod logger;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
-pub use archive::{Archive, ExtractOptions};
+pub use archive::{Archive, ExtractOptions, extract_zip};
 pub use error::{ErrorStatus, FmiError, ImportError, Status};
 pub use instance::{FmuInstance, FmuState};
 pub use library::Library;
 pub use logger::{LOG_RING_CAPACITY, LogRecord, status_name};
 
-use crate::model_description::{self, ModelDescription, ScalarVariable};
+use crate::model_description::limits::{LimitExceeded, XmlLimits};
+use crate::model_description::{self, ModelDescription, ReadError, ScalarVariable};
 
 /// The FMI 2.0 platform folder under `binaries/` for this build (`linux64`, `darwin64`, `win64`,
 /// …).
@@ -89,6 +92,33 @@ struct FmuInner {
     archive: Archive,
 }
 
+/// The bytes of `modelDescription.xml`, refused without reading it whole if it is larger than
+/// the file size limit of the model-description reader (docs/limits.md).
+fn read_model_description(path: &Path) -> Result<Vec<u8>, ImportError> {
+    use std::io::Read;
+    let io = |source| ImportError::Io {
+        path: path.to_owned(),
+        source,
+    };
+    let limit = XmlLimits::default().max_file_size;
+    let too_large = |size| ImportError::ModelDescription {
+        path: path.to_owned(),
+        source: ReadError::limit(LimitExceeded::FileSize { size, limit }),
+    };
+    let file = std::fs::File::open(path).map_err(io)?;
+    let size = file.metadata().map_err(io)?.len();
+    if size > limit {
+        return Err(too_large(size));
+    }
+    // Read at most one byte past the limit, in case the file grows meanwhile.
+    let mut bytes = Vec::with_capacity(size as usize);
+    file.take(limit + 1).read_to_end(&mut bytes).map_err(io)?;
+    if bytes.len() as u64 > limit {
+        return Err(too_large(bytes.len() as u64));
+    }
+    Ok(bytes)
+}
+
 impl Fmu {
     /// Open a `.fmu` file (extracted with the default [`ExtractOptions`]) or an extracted FMU
     /// directory, and parse its `modelDescription.xml`.
@@ -110,10 +140,7 @@ impl Fmu {
     /// Make an FMU of an already opened [`Archive`].
     pub fn from_archive(archive: Archive) -> Result<Fmu, ImportError> {
         let md_path = archive.model_description_path();
-        let bytes = std::fs::read(&md_path).map_err(|source| ImportError::Io {
-            path: md_path.clone(),
-            source,
-        })?;
+        let bytes = read_model_description(&md_path)?;
         let text = String::from_utf8(bytes).map_err(|_| ImportError::NotUtf8 {
             path: md_path.clone(),
         })?;

@@ -3,6 +3,7 @@
 //! One set of types serves both sides: the slave runtime builds a [`ModelDescription`] from an
 //! FMU's variable table and [`write`](mod@write)s it; the importer [`read`](mod@read)s an FMU's XML into the same types.
 
+pub mod limits;
 pub mod read;
 pub mod write;
 

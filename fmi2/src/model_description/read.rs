@@ -28,6 +28,7 @@ use std::fmt;
 use quick_xml::Reader;
 use quick_xml::events::{BytesStart, Event};
 
+use super::limits::{ElementError, LimitExceeded, XmlGuard, XmlLimits, excerpt, excerpt_unquoted};
 use super::{
     BaseType, Causality, CoSimulation, DefaultExperiment, Initial, LogCategory, ModelDescription,
     ModelStructure, ScalarVariable, Unknown, Variability, VariableType,
@@ -59,6 +60,35 @@ impl Position {
             byte,
         }
     }
+}
+
+/// Line numbers of byte offsets by binary search over the line starts: each look-up is
+/// logarithmic, so reporting many problems of a large file stays linear overall.
+#[derive(Debug, Clone)]
+pub struct LineIndex {
+    starts: Vec<usize>,
+}
+
+impl LineIndex {
+    /// Index the lines of `text`.
+    pub fn new(text: &str) -> LineIndex {
+        let mut starts = vec![0];
+        starts.extend(newline_offsets(text.as_bytes()).map(|i| i + 1));
+        LineIndex { starts }
+    }
+
+    /// The 1-based line of byte offset `byte`.
+    pub fn line(&self, byte: usize) -> usize {
+        self.starts.partition_point(|&s| s <= byte)
+    }
+}
+
+fn newline_offsets(bytes: &[u8]) -> impl Iterator<Item = usize> + '_ {
+    bytes
+        .iter()
+        .enumerate()
+        .filter(|(_, b)| **b == b'\n')
+        .map(|(i, _)| i)
 }
 
 impl fmt::Display for Position {
@@ -98,6 +128,9 @@ pub enum ReadErrorKind {
         /// The number of ScalarVariables.
         count: usize,
     },
+    /// The file exceeds one of the [`XmlLimits`] (nesting depth, element count, attribute or
+    /// name length, file size); nothing past the point where it did was read.
+    Limit(LimitExceeded),
     /// Two ScalarVariables have the same name (ambiguous lookups by name).
     DuplicateName {
         /// 1-based index of the first variable with this name.
@@ -146,6 +179,11 @@ impl ReadError {
         }
     }
 
+    /// The error for a file that exceeds a limit before it is parsed (e.g. its size).
+    pub fn limit(limit: LimitExceeded) -> ReadError {
+        ReadError::new(ReadErrorKind::Limit(limit), None, None, None, None)
+    }
+
     /// What is wrong.
     pub fn kind(&self) -> &ReadErrorKind {
         &self.inner.kind
@@ -185,10 +223,14 @@ impl ReadError {
                 s.push_str(&format!("missing required attribute `{attr}`"))
             }
             ReadErrorKind::InvalidValue { value, expected } => s.push_str(&format!(
-                "invalid value {value:?} of attribute `{attr}` (expected {expected})"
+                "invalid value {} of attribute `{attr}` (expected {expected})",
+                excerpt(value)
             )),
+            ReadErrorKind::Limit(l) => s.push_str(&format!("refused: {l}")),
             ReadErrorKind::MissingElement(e) => s.push_str(&format!("missing element <{e}>")),
-            ReadErrorKind::UnexpectedElement(e) => s.push_str(&format!("unexpected element <{e}>")),
+            ReadErrorKind::UnexpectedElement(e) => {
+                s.push_str(&format!("unexpected element <{}>", excerpt_unquoted(e)))
+            }
             ReadErrorKind::IndexOutOfRange { index, count } => {
                 s.push_str(&format!(
                     "index {index} in attribute `{attr}` is out of range (ModelVariables has {count} ScalarVariable{})",
@@ -203,10 +245,10 @@ impl ReadError {
             )),
         }
         if let Some(e) = &this.element {
-            s.push_str(&format!(" in <{e}>"));
+            s.push_str(&format!(" in <{}>", excerpt_unquoted(e)));
         }
         if let Some(v) = &this.variable {
-            s.push_str(&format!(" of variable {v:?}"));
+            s.push_str(&format!(" of variable {}", excerpt(v)));
         }
         s
     }
@@ -243,29 +285,33 @@ fn xml_error(xml: &str, byte: usize, message: String) -> ReadError {
     )
 }
 
-fn new_node(xml: &str, e: &BytesStart<'_>, pos: usize) -> Result<Node, ReadError> {
-    let name = String::from_utf8_lossy(e.name().as_ref()).into_owned();
-    let mut attrs = Vec::new();
-    for a in e.attributes() {
-        let a = a.map_err(|err| {
-            let mut r = xml_error(xml, pos, format!("bad attribute: {err}"));
-            r.inner.element = Some(name.clone());
-            r
-        })?;
-        attrs.push((
-            String::from_utf8_lossy(a.key.as_ref()).into_owned(),
-            String::from_utf8_lossy(&a.value).into_owned(),
-        ));
-    }
+fn new_node(
+    xml: &str,
+    guard: &mut XmlGuard,
+    e: &BytesStart<'_>,
+    empty: bool,
+    pos: usize,
+) -> Result<Node, ReadError> {
+    let attrs = guard.element(e, empty).map_err(|err| {
+        let kind = match err {
+            ElementError::Limit(l) => ReadErrorKind::Limit(l),
+            ElementError::Xml(m) => ReadErrorKind::Xml(format!("bad attribute: {m}")),
+        };
+        ReadError::new(kind, None, None, None, Some(Position::of_byte(xml, pos)))
+    })?;
     Ok(Node {
-        name,
+        // Bounded by the guard's name limit.
+        name: String::from_utf8_lossy(e.name().as_ref()).into_owned(),
         attrs,
         children: Vec::new(),
         pos,
     })
 }
 
-fn build_tree(xml: &str) -> Result<Node, ReadError> {
+/// The element tree of `xml`, read iteratively (no recursion: a file cannot deepen the stack)
+/// within `limits`.
+fn build_tree(xml: &str, limits: &XmlLimits) -> Result<Node, ReadError> {
+    let mut guard = XmlGuard::new(*limits, xml.len() as u64).map_err(ReadError::limit)?;
     let mut reader = Reader::from_str(xml);
     let mut stack: Vec<Node> = Vec::new();
     let mut root: Option<Node> = None;
@@ -277,11 +323,14 @@ fn build_tree(xml: &str) -> Result<Node, ReadError> {
             .map_err(|e| xml_error(xml, reader.error_position() as usize, e.to_string()))?;
         let finished = match event {
             Event::Start(e) => {
-                stack.push(new_node(xml, &e, pos)?);
+                stack.push(new_node(xml, &mut guard, &e, false, pos)?);
                 None
             }
-            Event::Empty(e) => Some(new_node(xml, &e, pos)?),
-            Event::End(_) => stack.pop(),
+            Event::Empty(e) => Some(new_node(xml, &mut guard, &e, true, pos)?),
+            Event::End(_) => {
+                guard.end();
+                stack.pop()
+            }
             Event::Eof => break,
             // Text, CDATA, comments, the XML declaration, processing instructions, DOCTYPE:
             // nothing in FMI 2.0 is carried by them.
@@ -295,7 +344,7 @@ fn build_tree(xml: &str) -> Result<Node, ReadError> {
                     return Err(xml_error(
                         xml,
                         node.pos,
-                        format!("second root element <{}>", node.name),
+                        format!("second root element <{}>", excerpt_unquoted(&node.name)),
                     ));
                 }
             }
@@ -305,7 +354,7 @@ fn build_tree(xml: &str) -> Result<Node, ReadError> {
         return Err(xml_error(
             xml,
             open.pos,
-            format!("element <{}> is never closed", open.name),
+            format!("element <{}> is never closed", excerpt_unquoted(&open.name)),
         ));
     }
     root.ok_or_else(|| xml_error(xml, xml.len(), "no root element".into()))
@@ -484,8 +533,13 @@ fn parse_initial(s: &str) -> Option<Initial> {
 /// A leading byte-order mark is skipped. See the [module documentation](self) for what is
 /// accepted, the defaults applied, and what is an error.
 pub fn parse(xml: &str) -> Result<ModelDescription, ReadError> {
+    parse_with_limits(xml, &XmlLimits::default())
+}
+
+/// [`parse`] within explicit [`XmlLimits`] (the default ones are documented in docs/limits.md).
+pub fn parse_with_limits(xml: &str, limits: &XmlLimits) -> Result<ModelDescription, ReadError> {
     let xml = xml.strip_prefix('\u{feff}').unwrap_or(xml);
-    let root = build_tree(xml)?;
+    let root = build_tree(xml, limits)?;
     let r = El::new(xml, &root, None);
     if root.name != "fmiModelDescription" {
         return Err(r.error(

@@ -2,7 +2,7 @@
 //! cannot see: unknown elements and attributes, element order, empty containers the schema
 //! forbids, booleans not spelled `true`/`false`, and legal content that some importers reject.
 
-use super::{Node, Position, ReadError, TYPE_ELEMENTS, build_tree};
+use super::{LineIndex, Node, ReadError, TYPE_ELEMENTS, XmlLimits, build_tree, excerpt};
 
 /// Attributes any element may carry (namespace declarations and `xsi:` schema hints).
 fn is_xml_meta(attr: &str) -> bool {
@@ -78,19 +78,19 @@ const REAL_TYPE_ATTRS: &[&str] = &[
 ];
 const REAL_VAR_EXTRA: &[&str] = &["declaredType", "start", "derivative", "reinit"];
 
-struct Lint<'a> {
-    xml: &'a str,
+struct Lint {
+    lines: LineIndex,
     out: Vec<String>,
 }
 
-impl Lint<'_> {
+impl Lint {
     fn push(&mut self, node: &Node, variable: Option<&str>, what: String) {
-        let p = Position::of_byte(self.xml, node.pos);
+        let line = self.lines.line(node.pos);
         let var = variable
-            .map(|v| format!(" of variable {v:?}"))
+            .map(|v| format!(" of variable {}", excerpt(v)))
             .unwrap_or_default();
         self.out
-            .push(format!("line {}: <{}>{var}: {what}", p.line, node.name));
+            .push(format!("line {line}: <{}>{var}: {what}", node.name));
     }
 
     fn attrs(&mut self, node: &Node, allowed: &[&[&str]], variable: Option<&str>) {
@@ -125,7 +125,10 @@ impl Lint<'_> {
                 self.push(
                     node,
                     variable,
-                    format!("attribute `{k}` is {v:?}; write \"true\" or \"false\""),
+                    format!(
+                        "attribute `{k}` is {}; write \"true\" or \"false\"",
+                        excerpt(v)
+                    ),
                 );
             }
         }
@@ -329,9 +332,9 @@ impl Lint<'_> {
 /// One line per problem, each starting with `line N:`; an error only if the XML is malformed.
 pub fn lint(xml: &str) -> Result<Vec<String>, ReadError> {
     let xml = xml.strip_prefix('\u{feff}').unwrap_or(xml);
-    let root = build_tree(xml)?;
+    let root = build_tree(xml, &XmlLimits::default())?;
     let mut l = Lint {
-        xml,
+        lines: LineIndex::new(xml),
         out: Vec::new(),
     };
     if root.name == "fmiModelDescription" {
