@@ -20,10 +20,16 @@
 //! [`pack_ssp`] writes a `.ssp` with every FMU inside under `resources/` and the SSD's `source`
 //! attributes rewritten to point there.
 
+use std::collections::{HashMap, HashSet};
 use std::fs::{self, File};
 use std::io::{self, Read, Write};
-use std::path::{Component as PathComponent, Path, PathBuf};
+use std::path::{Path, PathBuf};
 
+use fmi2::import::ExtractOptions;
+use fmi2::model_description::limits::{
+    ElementError, LimitExceeded, XmlGuard, XmlLimits, bounded_message, excerpt, excerpt_unquoted,
+};
+use fmi2::model_description::read::LineIndex;
 use quick_xml::events::{BytesStart, Event};
 use quick_xml::{Reader, Writer};
 use tempfile::TempDir;
@@ -37,8 +43,15 @@ pub const SSD_NAME: &str = "SystemStructure.ssd";
 /// step size as `<orc:Experiment stepSize="…"/>`.
 pub const EXPERIMENT_ANNOTATION: &str = "org.neural-fmu.orchestrator.experiment";
 
-/// Upper bound on the bytes extracted from one `.ssp`.
-pub const MAX_SSP_SIZE: u64 = 4 << 30;
+/// Upper bound on the bytes extracted from one `.ssp` (declared sizes checked before anything
+/// is written, inflated bytes counted while writing).
+pub const MAX_SSP_SIZE: u64 = 2 << 30;
+
+/// Upper bound on the entries of one `.ssp` (files and directories).
+pub const MAX_SSP_ENTRIES: usize = 10_000;
+
+/// How many component names an error message lists at most.
+const LISTED_NAMES: usize = 10;
 
 /// A system description could not be read or packed.
 #[derive(Debug, thiserror::Error)]
@@ -57,6 +70,15 @@ pub enum SspError {
         /// The archive.
         path: PathBuf,
         /// What is wrong.
+        message: String,
+    },
+    /// The `.ssp` was refused by the extraction checks (an entry outside the archive, a link,
+    /// too many entries, too many bytes); the message names the archive and the entry.
+    #[error("not a usable SSP archive: {message}")]
+    Archive {
+        /// The archive.
+        path: PathBuf,
+        /// What is wrong (from the importer's extraction, which names the archive).
         message: String,
     },
     /// The `.ssp` has no `SystemStructure.ssd` at its root.
@@ -87,10 +109,46 @@ pub enum SspError {
         /// What is wrong and what to do.
         message: String,
     },
+    /// The file exceeds one of the reader's limits (docs/limits.md); nothing past that point
+    /// was read.
+    #[error("{}:{line}: refused: {limit}", path.display())]
+    Limit {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line where the limit was reached (1 for the file size).
+        line: usize,
+        /// Which limit.
+        limit: LimitExceeded,
+    },
+    /// A component's `source` exists but is not a regular file (a directory, a FIFO, a device,
+    /// a socket).
+    #[error(
+        "{}:{line}: component {}: source {} {what} (at {}); it must be an .fmu file",
+        path.display(),
+        excerpt(component),
+        excerpt(source_uri),
+        resolved.display()
+    )]
+    NotAFile {
+        /// The SSD file.
+        path: PathBuf,
+        /// 1-based line of the component.
+        line: usize,
+        /// Component name.
+        component: String,
+        /// The `source` attribute as written.
+        source_uri: String,
+        /// Where it points.
+        resolved: PathBuf,
+        /// What it is instead, e.g. "is a directory".
+        what: &'static str,
+    },
     /// A component's `source` does not exist.
     #[error(
-        "{}:{line}: component {component:?}: source {source_uri:?} not found (looked for {})",
+        "{}:{line}: component {}: source {} not found (looked for {})",
         path.display(),
+        excerpt(component),
+        excerpt(source_uri),
         resolved.display()
     )]
     MissingSource {
@@ -199,6 +257,9 @@ pub struct SystemDescription {
     pub stop_time: Option<f64>,
     /// Step size from the [`EXPERIMENT_ANNOTATION`].
     pub step_size: Option<f64>,
+    /// Component name → index into `components` (as read; [`component`](Self::component) checks
+    /// it still fits).
+    index: HashMap<String, usize>,
     _extracted: Option<TempDir>,
 }
 
@@ -238,9 +299,13 @@ impl SystemDescription {
         }
     }
 
-    /// The component named `name`.
+    /// The component named `name` (a hash look-up).
     pub fn component(&self, name: &str) -> Option<&ComponentDesc> {
-        self.components.iter().find(|c| c.name == name)
+        match self.index.get(name).and_then(|&i| self.components.get(i)) {
+            Some(c) if c.name == name => Some(c),
+            // `components` was changed after reading.
+            _ => self.components.iter().find(|c| c.name == name),
+        }
     }
 }
 
@@ -275,111 +340,109 @@ impl Element {
     }
 }
 
-fn local(name: &[u8]) -> String {
-    let s = String::from_utf8_lossy(name);
-    match s.rsplit_once(':') {
-        Some((_, l)) => l.to_owned(),
-        None => s.into_owned(),
+fn local(name: &str) -> &str {
+    name.rsplit_once(':').map_or(name, |(_, l)| l)
+}
+
+fn xml_err(file: &Path, line: usize, message: String) -> SspError {
+    SspError::Xml {
+        path: file.to_owned(),
+        line,
+        message: bounded_message(message),
     }
 }
 
-fn line_of(text: &str, byte: usize) -> usize {
-    text.as_bytes()[..byte.min(text.len())]
-        .iter()
-        .filter(|&&b| b == b'\n')
-        .count()
-        + 1
-}
-
-fn element_of(text: &str, e: &BytesStart, at: usize, file: &Path) -> Result<Element, SspError> {
-    let mut attrs = Vec::new();
-    for a in e.attributes() {
-        let a = a.map_err(|err| SspError::Xml {
+fn element_of(
+    guard: &mut XmlGuard,
+    e: &BytesStart,
+    empty: bool,
+    line: usize,
+    file: &Path,
+) -> Result<Element, SspError> {
+    let raw = guard.element(e, empty).map_err(|err| match err {
+        ElementError::Limit(limit) => SspError::Limit {
             path: file.to_owned(),
-            line: line_of(text, at),
-            message: err.to_string(),
-        })?;
-        let value = a.unescape_value().map_err(|err| SspError::Xml {
-            path: file.to_owned(),
-            line: line_of(text, at),
-            message: err.to_string(),
-        })?;
-        attrs.push((local(a.key.as_ref()), value.into_owned()));
+            line,
+            limit,
+        },
+        ElementError::Xml(m) => xml_err(file, line, m),
+    })?;
+    let mut attrs = Vec::with_capacity(raw.len());
+    for (key, value) in raw {
+        let value = quick_xml::escape::unescape(&value)
+            .map_err(|err| xml_err(file, line, err.to_string()))?
+            .into_owned();
+        attrs.push((local(&key).to_owned(), value));
     }
+    // Bounded by the guard's name limit.
+    let qname = String::from_utf8_lossy(e.name().as_ref()).into_owned();
     Ok(Element {
-        qname: String::from_utf8_lossy(e.name().as_ref()).into_owned(),
-        name: local(e.name().as_ref()),
+        name: local(&qname).to_owned(),
+        qname,
         attrs,
         children: Vec::new(),
-        line: line_of(text, at),
+        line,
     })
 }
 
+/// The element tree of `text`, read iteratively within the default [`XmlLimits`]: linear in the
+/// size of the file, and no recursion a file can deepen (the depth limit also bounds the drop).
 fn parse_dom(text: &str, file: &Path) -> Result<Element, SspError> {
+    let lines = LineIndex::new(text);
+    let mut guard = XmlGuard::new(XmlLimits::default(), text.len() as u64).map_err(|limit| {
+        SspError::Limit {
+            path: file.to_owned(),
+            line: 1,
+            limit,
+        }
+    })?;
+    // Text is not trimmed, so the position before an event is where its markup starts (the
+    // line of an element); whitespace between elements is an ignored text event.
     let mut reader = Reader::from_str(text);
-    reader.config_mut().trim_text(true);
     let mut stack: Vec<Element> = Vec::new();
     let mut root: Option<Element> = None;
     loop {
         let at = reader.buffer_position() as usize;
-        let event = reader.read_event().map_err(|e| SspError::Xml {
-            path: file.to_owned(),
-            line: line_of(text, reader.buffer_position() as usize),
-            message: e.to_string(),
+        let line = lines.line(at);
+        let event = reader.read_event().map_err(|e| {
+            xml_err(
+                file,
+                lines.line(reader.buffer_position() as usize),
+                e.to_string(),
+            )
         })?;
-        match event {
-            Event::Start(e) => stack.push(element_of(text, &e, at, file)?),
-            Event::Empty(e) => {
-                let el = element_of(text, &e, at, file)?;
-                match stack.last_mut() {
-                    Some(parent) => parent.children.push(el),
-                    None if root.is_none() => root = Some(el),
-                    None => {
-                        return Err(SspError::Xml {
-                            path: file.to_owned(),
-                            line: line_of(text, at),
-                            message: "more than one root element".into(),
-                        });
-                    }
-                }
+        let finished = match event {
+            Event::Start(e) => {
+                stack.push(element_of(&mut guard, &e, false, line, file)?);
+                None
             }
+            Event::Empty(e) => Some(element_of(&mut guard, &e, true, line, file)?),
             Event::End(_) => {
-                let el = stack.pop().expect("quick-xml checks end tags");
-                match stack.last_mut() {
-                    Some(parent) => parent.children.push(el),
-                    None if root.is_none() => root = Some(el),
-                    None => {
-                        return Err(SspError::Xml {
-                            path: file.to_owned(),
-                            line: line_of(text, at),
-                            message: "more than one root element".into(),
-                        });
-                    }
-                }
+                guard.end();
+                Some(stack.pop().expect("quick-xml checks end tags"))
             }
             Event::Text(t) if stack.is_empty() && !t.iter().all(u8::is_ascii_whitespace) => {
-                return Err(SspError::Xml {
-                    path: file.to_owned(),
-                    line: line_of(text, at),
-                    message: "text outside the root element".into(),
-                });
+                return Err(xml_err(file, line, "text outside the root element".into()));
             }
             Event::Eof => break,
-            _ => {}
+            _ => None,
+        };
+        if let Some(el) = finished {
+            match stack.last_mut() {
+                Some(parent) => parent.children.push(el),
+                None if root.is_none() => root = Some(el),
+                None => return Err(xml_err(file, line, "more than one root element".into())),
+            }
         }
     }
     if !stack.is_empty() {
-        return Err(SspError::Xml {
-            path: file.to_owned(),
-            line: line_of(text, text.len()),
-            message: format!("unexpected end of file inside <{}>", stack[0].qname),
-        });
+        return Err(xml_err(
+            file,
+            lines.line(text.len()),
+            format!("unexpected end of file inside <{}>", stack[0].qname),
+        ));
     }
-    root.ok_or_else(|| SspError::Xml {
-        path: file.to_owned(),
-        line: 1,
-        message: "no root element".into(),
-    })
+    root.ok_or_else(|| xml_err(file, 1, "no root element".into()))
 }
 
 // -------------------------------------------------------------------------------------------
@@ -421,15 +484,34 @@ impl Ctx<'_> {
                 self.invalid(
                     el,
                     el.qname.clone(),
-                    format!("{key} = {v:?} is not a number"),
+                    format!("{key} = {} is not a number", excerpt(v)),
                 )
             }),
         }
     }
 }
 
+/// The text of an SSD or SSV file, refused (without reading it whole) past the file size limit.
 fn read_text(path: &Path) -> Result<String, SspError> {
-    let bytes = fs::read(path).map_err(io_err(path))?;
+    let limit = XmlLimits::default().max_file_size;
+    let too_large = |size| SspError::Limit {
+        path: path.to_owned(),
+        line: 1,
+        limit: LimitExceeded::FileSize { size, limit },
+    };
+    let file = File::open(path).map_err(io_err(path))?;
+    let size = file.metadata().map_err(io_err(path))?.len();
+    if size > limit {
+        return Err(too_large(size));
+    }
+    // At most one byte past the limit: also bounds a pipe or a device.
+    let mut bytes = Vec::new();
+    file.take(limit + 1)
+        .read_to_end(&mut bytes)
+        .map_err(io_err(path))?;
+    if bytes.len() as u64 > limit {
+        return Err(too_large(bytes.len() as u64));
+    }
     String::from_utf8(bytes).map_err(|_| SspError::Xml {
         path: path.to_owned(),
         line: 1,
@@ -466,7 +548,7 @@ fn parse_ssd_file(ssd: &Path, base: &Path, given: &Path) -> Result<SystemDescrip
                 "System" => {
                     return Err(cx.invalid(
                         el,
-                        format!("ssd:System {:?}", el.attr("name").unwrap_or("")),
+                        format!("ssd:System {}", excerpt(el.attr("name").unwrap_or(""))),
                         "nested systems are not supported: flatten the system into one \
                          ssd:System of components",
                     ));
@@ -482,37 +564,40 @@ fn parse_ssd_file(ssd: &Path, base: &Path, given: &Path) -> Result<SystemDescrip
             }
         }
     }
+    // Hash maps and sets throughout: the reader is linear in the number of elements.
+    let mut index: HashMap<String, usize> = HashMap::with_capacity(components.len());
     for (i, c) in components.iter().enumerate() {
-        if components[..i].iter().any(|d| d.name == c.name) {
+        if let Some(&first) = index.get(&c.name) {
             return Err(SspError::Invalid {
                 path: shown.clone(),
                 line: c.line,
-                element: format!("ssd:Component {:?}", c.name),
-                message: "duplicate component name".into(),
+                element: format!("ssd:Component {}", excerpt(&c.name)),
+                message: format!(
+                    "duplicate component name (first on line {})",
+                    components[first].line
+                ),
             });
         }
+        index.insert(c.name.clone(), i);
     }
     // System-level parameter bindings: names are `component.variable`.
     if let Some(bindings) = system.child("ParameterBindings") {
         for b in bindings.children("ParameterBinding") {
             for p in parse_binding(&cx, b, ssd)? {
-                let target = components
-                    .iter_mut()
-                    .filter(|c| p.name.starts_with(&format!("{}.", c.name)))
-                    .max_by_key(|c| c.name.len());
-                match target {
-                    Some(c) => {
-                        let name = p.name[c.name.len() + 1..].to_owned();
-                        c.parameters.push(ParameterValue { name, ..p });
+                match owning_component(&index, &p.name) {
+                    Some((i, variable)) => {
+                        let name = variable.to_owned();
+                        components[i].parameters.push(ParameterValue { name, ..p });
                     }
                     None => {
                         return Err(cx.invalid(
                             b,
                             "ssd:ParameterBinding of the system",
                             format!(
-                                "parameter {:?} ({}) does not start with a component name \
+                                "parameter {} ({}) does not start with a component name \
                                  followed by a dot",
-                                p.name, p.origin
+                                excerpt(&p.name),
+                                p.origin
                             ),
                         ));
                     }
@@ -521,6 +606,8 @@ fn parse_ssd_file(ssd: &Path, base: &Path, given: &Path) -> Result<SystemDescrip
         }
     }
     let mut connections = Vec::new();
+    // Each input has one source: (endElement, endConnector) → line of its connection.
+    let mut connected: HashMap<(String, String), usize> = HashMap::new();
     if let Some(conns) = system.child("Connections") {
         for c in conns.children("Connection") {
             let start_connector = cx.required(c, "startConnector")?.to_owned();
@@ -530,29 +617,47 @@ fn parse_ssd_file(ssd: &Path, base: &Path, given: &Path) -> Result<SystemDescrip
             else {
                 return Err(cx.invalid(
                     c,
-                    format!("ssd:Connection {start_connector:?} → {end_connector:?}"),
+                    format!(
+                        "ssd:Connection {} → {}",
+                        excerpt(&start_connector),
+                        excerpt(&end_connector)
+                    ),
                     "connections to the system's own connectors are not supported: name both \
                      startElement and endElement (component to component)",
                 ));
             };
+            let what = || {
+                format!(
+                    "ssd:Connection {}.{} → {}.{}",
+                    excerpt_unquoted(start_element),
+                    excerpt_unquoted(&start_connector),
+                    excerpt_unquoted(end_element),
+                    excerpt_unquoted(&end_connector)
+                )
+            };
             for (el, role) in [(start_element, "startElement"), (end_element, "endElement")] {
-                if !components.iter().any(|k| k.name == el) {
+                if !index.contains_key(el) {
                     return Err(cx.invalid(
                         c,
+                        what(),
                         format!(
-                            "ssd:Connection {start_element}.{start_connector} → \
-                             {end_element}.{end_connector}"
-                        ),
-                        format!(
-                            "{role} {el:?} is not a component of the system (components: {})",
-                            components
-                                .iter()
-                                .map(|k| k.name.as_str())
-                                .collect::<Vec<_>>()
-                                .join(", ")
+                            "{role} {} is not a component of the system (components: {})",
+                            excerpt(el),
+                            name_list(components.iter().map(|k| k.name.as_str()))
                         ),
                     ));
                 }
+            }
+            let input = (end_element.to_owned(), end_connector.clone());
+            if let Some(first) = connected.insert(input, c.line) {
+                return Err(cx.invalid(
+                    c,
+                    what(),
+                    format!(
+                        "the input is already connected (by the connection on line {first}); an \
+                         input has one source"
+                    ),
+                ));
             }
             connections.push(ConnectionDesc {
                 start_element: start_element.to_owned(),
@@ -586,8 +691,32 @@ fn parse_ssd_file(ssd: &Path, base: &Path, given: &Path) -> Result<SystemDescrip
         start_time,
         stop_time,
         step_size,
+        index,
         _extracted: None,
     })
+}
+
+/// The component a system-level parameter `component.variable` belongs to, and the variable
+/// part: the longest component name followed by a dot (names may contain dots). One look-up per
+/// dot in the name.
+fn owning_component<'n>(index: &HashMap<String, usize>, name: &'n str) -> Option<(usize, &'n str)> {
+    name.rmatch_indices('.')
+        .filter_map(|(dot, _)| index.get(&name[..dot]).map(|&i| (i, &name[dot + 1..])))
+        .next()
+}
+
+/// `a, b, c` for an error message: at most [`LISTED_NAMES`] names, each bounded, then how many
+/// more.
+fn name_list<'a>(names: impl ExactSizeIterator<Item = &'a str>) -> String {
+    let total = names.len();
+    let mut out: Vec<String> = names
+        .take(LISTED_NAMES)
+        .map(|n| excerpt_unquoted(n).into_owned())
+        .collect();
+    if total > LISTED_NAMES {
+        out.push(format!("… {} in all", total));
+    }
+    out.join(", ")
 }
 
 /// Resolve a `source` URI against `base`: a relative path, or a `file:` URI.
@@ -629,6 +758,62 @@ fn percent_decode(s: &str) -> String {
     String::from_utf8_lossy(&out).into_owned()
 }
 
+/// What a path that should be a regular file is instead: `Err(None)` if there is nothing there
+/// (or it cannot be looked at), `Err(Some(what))` for a directory, FIFO, device or socket.
+fn file_kind(path: &Path) -> Result<(), Option<&'static str>> {
+    let meta = fs::metadata(path).map_err(|_| None)?;
+    let t = meta.file_type();
+    if t.is_file() {
+        return Ok(());
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if t.is_fifo() {
+            return Err(Some("is a FIFO (named pipe), not a regular file"));
+        }
+        if t.is_char_device() || t.is_block_device() {
+            return Err(Some("is a device, not a regular file"));
+        }
+        if t.is_socket() {
+            return Err(Some("is a socket, not a regular file"));
+        }
+    }
+    Err(Some(if t.is_dir() {
+        "is a directory"
+    } else {
+        "is not a regular file"
+    }))
+}
+
+/// The error for a component source that [`file_kind`] refused.
+fn source_error(
+    file: &Path,
+    line: usize,
+    component: String,
+    source_uri: String,
+    resolved: PathBuf,
+    kind: Option<&'static str>,
+) -> SspError {
+    match kind {
+        None => SspError::MissingSource {
+            path: file.to_owned(),
+            line,
+            component,
+            source_uri,
+            resolved,
+        },
+        Some(what) => SspError::NotAFile {
+            path: file.to_owned(),
+            line,
+            component,
+            source_uri,
+            resolved,
+            what,
+        },
+    }
+}
+
 fn parse_component(
     cx: &Ctx<'_>,
     el: &Element,
@@ -636,7 +821,7 @@ fn parse_component(
     ssd: &Path,
 ) -> Result<ComponentDesc, SspError> {
     let name = cx.required(el, "name")?.to_owned();
-    let what = format!("ssd:Component {name:?}");
+    let what = format!("ssd:Component {}", excerpt(&name));
     let source = el
         .attr("source")
         .ok_or_else(|| {
@@ -655,18 +840,15 @@ fn parse_component(
         return Err(cx.invalid(
             el,
             what,
-            format!("type {mime_type:?} is not supported (only application/x-fmu-sharedlibrary)"),
+            format!(
+                "type {} is not supported (only application/x-fmu-sharedlibrary)",
+                excerpt(&mime_type)
+            ),
         ));
     }
     let path = resolve_source(base, &source);
-    if !path.is_file() {
-        return Err(SspError::MissingSource {
-            path: cx.file.to_owned(),
-            line: el.line,
-            component: name,
-            source_uri: source,
-            resolved: path,
-        });
+    if let Err(kind) = file_kind(&path) {
+        return Err(source_error(cx.file, el.line, name, source, path, kind));
     }
     let mut connectors = Vec::new();
     if let Some(cs) = el.child("Connectors") {
@@ -713,7 +895,10 @@ fn parse_binding(cx: &Ctx<'_>, b: &Element, ssd: &Path) -> Result<Vec<ParameterV
         return Err(cx.invalid(
             b,
             "ssd:ParameterBinding",
-            format!("type {t:?} is not supported (only application/x-ssp-parameter-set)"),
+            format!(
+                "type {} is not supported (only application/x-ssp-parameter-set)",
+                excerpt(t)
+            ),
         ));
     }
     if b.child("ParameterMapping").is_some() {
@@ -728,11 +913,16 @@ fn parse_binding(cx: &Ctx<'_>, b: &Element, ssd: &Path) -> Result<Vec<ParameterV
         (Some(src), _) if !src.is_empty() => {
             let base = ssd.parent().unwrap_or(Path::new("."));
             let file = resolve_source(base, src);
-            if !file.is_file() {
+            if let Err(kind) = file_kind(&file) {
                 return Err(cx.invalid(
                     b,
                     "ssd:ParameterBinding",
-                    format!("source {src:?} not found (looked for {})", file.display()),
+                    format!(
+                        "source {} {} ({})",
+                        excerpt(src),
+                        kind.unwrap_or("not found"),
+                        file.display()
+                    ),
                 ));
             }
             let text = read_text(&file)?;
@@ -755,8 +945,9 @@ fn parse_binding(cx: &Ctx<'_>, b: &Element, ssd: &Path) -> Result<Vec<ParameterV
                         b,
                         "ssd:ParameterBinding",
                         format!(
-                            "parameter {:?} does not start with prefix {prefix:?}",
-                            p.name
+                            "parameter {} does not start with prefix {}",
+                            excerpt(&p.name),
+                            excerpt(prefix)
                         ),
                     ));
                 }
@@ -776,7 +967,7 @@ fn parse_parameter_set(cx: &Ctx<'_>, set: &Element) -> Result<Vec<ParameterValue
     };
     for p in params.children("Parameter") {
         let name = cx.required(p, "name")?.to_owned();
-        let what = format!("ssv:Parameter {name:?}");
+        let what = format!("ssv:Parameter {}", excerpt(&name));
         let Some(v) = p.children.iter().find(|c| c.name != "Annotations") else {
             return Err(cx.invalid(p, what, "no value element (ssv:Real, ssv:Integer, …)"));
         };
@@ -808,7 +999,7 @@ fn parse_parameter_set(cx: &Ctx<'_>, set: &Element) -> Result<Vec<ParameterValue
             cx.invalid(
                 v,
                 what.clone(),
-                format!("value {raw:?} is not a valid {}", v.name),
+                format!("value {} is not a valid {}", excerpt(raw), v.name),
             )
         })?;
         out.push(ParameterValue {
@@ -823,69 +1014,26 @@ fn parse_parameter_set(cx: &Ctx<'_>, set: &Element) -> Result<Vec<ParameterValue
 // -------------------------------------------------------------------------------------------
 // Archives.
 
-/// Whether `name` is a safe relative path inside an archive (no `..`, not absolute).
-fn safe_entry(name: &str) -> Option<PathBuf> {
-    if name.contains('\\') || name.starts_with('/') || name.contains('\0') {
-        return None;
-    }
-    let p = Path::new(name);
-    let mut out = PathBuf::new();
-    for c in p.components() {
-        match c {
-            PathComponent::Normal(s) => out.push(s),
-            PathComponent::CurDir => {}
-            _ => return None,
-        }
-    }
-    Some(out)
-}
-
+/// Extract a `.ssp` with the importer's defensive extraction (fmi2's `extract_zip`): no entry
+/// outside the directory, at most [`MAX_SSP_ENTRIES`] entries and [`MAX_SSP_SIZE`] bytes,
+/// declared sizes checked before anything is written.
 fn extract_ssp(path: &Path) -> Result<TempDir, SspError> {
-    let zip_err = |message: String| SspError::Zip {
-        path: path.to_owned(),
-        message,
+    let options = ExtractOptions {
+        max_total_size: MAX_SSP_SIZE,
+        max_entries: MAX_SSP_ENTRIES,
+        temp_parent: None,
     };
-    let file = File::open(path).map_err(io_err(path))?;
-    let mut zip = zip::ZipArchive::new(file).map_err(|e| zip_err(e.to_string()))?;
-    let dir = tempfile::Builder::new()
-        .prefix("orchestrator-ssp-")
-        .tempdir()
-        .map_err(io_err(path))?;
-    let mut remaining = MAX_SSP_SIZE;
-    for i in 0..zip.len() {
-        let mut entry = zip.by_index(i).map_err(|e| zip_err(e.to_string()))?;
-        let name = entry.name().to_owned();
-        let rel = safe_entry(&name).ok_or_else(|| {
-            zip_err(format!(
-                "refusing entry {name:?}: it would leave the archive"
-            ))
-        })?;
-        if entry.is_symlink() {
-            return Err(zip_err(format!("refusing symbolic link entry {name:?}")));
-        }
-        let target = dir.path().join(&rel);
-        if entry.is_dir() {
-            fs::create_dir_all(&target).map_err(io_err(&target))?;
-            continue;
-        }
-        if let Some(parent) = target.parent() {
-            fs::create_dir_all(parent).map_err(io_err(parent))?;
-        }
-        let mut out = fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&target)
-            .map_err(io_err(&target))?;
-        let copied = io::copy(&mut (&mut entry).take(remaining + 1), &mut out)
-            .map_err(|e| zip_err(format!("entry {name:?}: {e}")))?;
-        if copied > remaining {
-            return Err(zip_err(format!(
-                "more than {MAX_SSP_SIZE} bytes unpacked: refusing the archive"
-            )));
-        }
-        remaining -= copied;
+    match fmi2::import::extract_zip(path, &options, "orchestrator-ssp-", SSD_NAME) {
+        Ok((dir, _)) => Ok(dir),
+        Err(fmi2::import::ImportError::MissingEntry { .. }) => Err(SspError::MissingSsd {
+            path: path.to_owned(),
+        }),
+        Err(fmi2::import::ImportError::Io { path, source }) => Err(SspError::Io { path, source }),
+        Err(e) => Err(SspError::Archive {
+            path: path.to_owned(),
+            message: e.to_string(),
+        }),
     }
-    Ok(dir)
 }
 
 /// What [`pack_ssp`] put into the archive.
@@ -907,6 +1055,8 @@ pub fn pack_ssp(ssd: &Path, fmus: &[PathBuf], out: &Path) -> Result<PackReport, 
     let sys = SystemDescription::read(ssd)?;
     let text = read_text(&sys.ssd_path)?;
     let mut entries: Vec<(String, PathBuf, String)> = Vec::new();
+    // Archive entry → the FMU file put there (sets and maps: linear in the components).
+    let mut by_entry: HashMap<String, PathBuf> = HashMap::new();
     for c in &sys.components {
         let file_name = c
             .path
@@ -921,26 +1071,31 @@ pub fn pack_ssp(ssd: &Path, fmus: &[PathBuf], out: &Path) -> Result<PackReport, 
             })
             .cloned()
             .unwrap_or_else(|| c.path.clone());
-        if !chosen.is_file() {
-            return Err(SspError::MissingSource {
-                path: sys.file.clone(),
-                line: c.line,
-                component: c.name.clone(),
-                source_uri: c.source.clone(),
-                resolved: chosen,
-            });
+        if let Err(kind) = file_kind(&chosen) {
+            return Err(source_error(
+                &sys.file,
+                c.line,
+                c.name.clone(),
+                c.source.clone(),
+                chosen,
+                kind,
+            ));
         }
         let entry = format!("resources/{file_name}");
-        if let Some((_, other, _)) = entries.iter().find(|(_, _, e)| *e == entry)
+        if let Some(other) = by_entry.get(&entry)
             && fs::canonicalize(other).ok() != fs::canonicalize(&chosen).ok()
         {
             return Err(SspError::Invalid {
                 path: sys.file.clone(),
                 line: c.line,
-                element: format!("ssd:Component {:?}", c.name),
-                message: format!("two different FMUs named {file_name:?}: rename one of them"),
+                element: format!("ssd:Component {}", excerpt(&c.name)),
+                message: format!(
+                    "two different FMUs named {}: rename one of them",
+                    excerpt(&file_name)
+                ),
             });
         }
+        by_entry.insert(entry.clone(), chosen.clone());
         entries.push((c.name.clone(), chosen, entry));
     }
     let rewritten = rewrite_sources(&text, &sys, &entries)?;
@@ -959,12 +1114,11 @@ pub fn pack_ssp(ssd: &Path, fmus: &[PathBuf], out: &Path) -> Result<PackReport, 
         zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored);
     zip.start_file(SSD_NAME, deflated).map_err(zerr)?;
     zip.write_all(rewritten.as_bytes()).map_err(io_err(out))?;
-    let mut written: Vec<&str> = Vec::new();
+    let mut written: HashSet<&str> = HashSet::new();
     for (_, fmu, entry) in &entries {
-        if written.contains(&entry.as_str()) {
+        if !written.insert(entry) {
             continue;
         }
-        written.push(entry);
         zip.start_file(entry.as_str(), stored).map_err(zerr)?;
         let mut f = File::open(fmu).map_err(io_err(fmu))?;
         io::copy(&mut f, &mut zip).map_err(io_err(fmu))?;
@@ -990,15 +1144,19 @@ fn rewrite_sources(
         line: 0,
         message: e,
     };
+    let entries: HashMap<&str, &str> = entries
+        .iter()
+        .map(|(c, _, e)| (c.as_str(), e.as_str()))
+        .collect();
     loop {
         let ev = reader.read_event().map_err(|e| xml_err(e.to_string()))?;
         let ev = match ev {
             Event::Eof => break,
-            Event::Start(e) if local(e.name().as_ref()) == "Component" => {
-                Event::Start(with_source(&e, entries).map_err(xml_err)?)
+            Event::Start(e) if is_component(&e) => {
+                Event::Start(with_source(&e, &entries).map_err(xml_err)?)
             }
-            Event::Empty(e) if local(e.name().as_ref()) == "Component" => {
-                Event::Empty(with_source(&e, entries).map_err(xml_err)?)
+            Event::Empty(e) if is_component(&e) => {
+                Event::Empty(with_source(&e, &entries).map_err(xml_err)?)
             }
             other => other,
         };
@@ -1007,9 +1165,13 @@ fn rewrite_sources(
     String::from_utf8(writer.into_inner()).map_err(|e| xml_err(e.to_string()))
 }
 
+fn is_component(e: &BytesStart<'_>) -> bool {
+    local(&String::from_utf8_lossy(e.name().as_ref())) == "Component"
+}
+
 fn with_source(
     e: &BytesStart<'_>,
-    entries: &[(String, PathBuf, String)],
+    entries: &HashMap<&str, &str>,
 ) -> Result<BytesStart<'static>, String> {
     let mut name = None;
     for a in e.attributes() {
@@ -1018,10 +1180,7 @@ fn with_source(
             name = Some(a.unescape_value().map_err(|x| x.to_string())?.into_owned());
         }
     }
-    let entry = entries
-        .iter()
-        .find(|(c, _, _)| Some(c) == name.as_ref())
-        .map(|(_, _, e)| e.clone());
+    let entry = name.as_deref().and_then(|n| entries.get(n)).copied();
     let qname = String::from_utf8_lossy(e.name().as_ref()).into_owned();
     let mut out = BytesStart::new(qname);
     for a in e.attributes() {
@@ -1029,7 +1188,7 @@ fn with_source(
         if a.key.as_ref() == b"source"
             && let Some(entry) = &entry
         {
-            out.push_attribute(("source", entry.as_str()));
+            out.push_attribute(("source", *entry));
             continue;
         }
         out.push_attribute(a);
@@ -1040,19 +1199,6 @@ fn with_source(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn entries_outside_the_archive_are_refused() {
-        assert_eq!(
-            safe_entry("resources/a.fmu"),
-            Some(PathBuf::from("resources/a.fmu"))
-        );
-        assert_eq!(safe_entry("./x"), Some(PathBuf::from("x")));
-        assert!(safe_entry("../x").is_none());
-        assert!(safe_entry("a/../../x").is_none());
-        assert!(safe_entry("/etc/passwd").is_none());
-        assert!(safe_entry("a\\..\\x").is_none());
-    }
 
     #[test]
     fn sources_resolve_relative_paths_and_file_uris() {

@@ -200,12 +200,9 @@ impl LoadedSystem {
             .iter()
             .map(|c| std::fs::canonicalize(&c.path).unwrap_or_else(|_| c.path.clone()))
             .collect();
-        let mut first_use: Vec<usize> = Vec::new(); // component index of each distinct file
-        for (i, k) in keys.iter().enumerate() {
-            if !first_use.iter().any(|&j| keys[j] == *k) {
-                first_use.push(i);
-            }
-        }
+        // Component index of each distinct file (a set: linear in the components).
+        let mut seen = std::collections::HashSet::new();
+        let first_use: Vec<usize> = (0..keys.len()).filter(|&i| seen.insert(&keys[i])).collect();
         let results: Vec<Result<Fmu, ImportError>> = std::thread::scope(|scope| {
             let handles: Vec<_> = first_use
                 .iter()
@@ -283,6 +280,12 @@ impl LoadedSystem {
                 .and_then(|d| d.component(name))
                 .map_or(0, |c| c.line)
         };
+        // Hash look-ups: linear in connections and bindings, however many components.
+        let by_name: HashMap<&str, &SystemComponent> = self
+            .components
+            .iter()
+            .map(|c| (c.name.as_str(), c))
+            .collect();
         for conn in &self.connections {
             let mut bad = |message: String| {
                 out.push(LoadError::Mismatch {
@@ -297,7 +300,7 @@ impl LoadedSystem {
             ];
             let mut found = Vec::new();
             for (element, connector, role) in ends {
-                let Some(c) = self.component(element) else {
+                let Some(c) = by_name.get(element.as_str()) else {
                     bad(format!("{element:?} is not a component"));
                     continue;
                 };

@@ -149,7 +149,7 @@ fn a_missing_source_names_the_component_and_where_it_looked() {
     let ssd = good_ssd().replace("fmus/B.fmu", "fmus/Missing.fmu");
     let msg = expect_invalid(ssd, &["component \"b\"", "fmus/Missing.fmu", "not found"]);
     assert!(
-        msg.contains("system.ssd:26:"),
+        msg.contains("system.ssd:27:"),
         "line of the component: {msg}"
     );
 }
@@ -256,7 +256,11 @@ fn hostile_or_broken_archives_are_refused() {
         &[(SSD_NAME, good_ssd().as_bytes()), ("../escaped.txt", b"x")],
     );
     let msg = SystemDescription::read(&evil).unwrap_err().to_string();
-    assert!(msg.contains("would leave the archive"), "{msg}");
+    assert!(
+        msg.contains("refusing to extract entry \"../escaped.txt\""),
+        "{msg}"
+    );
+    assert!(msg.contains("evil.ssp"), "{msg}");
     assert!(!dir.path().join("escaped.txt").exists());
     assert!(!std::env::temp_dir().join("escaped.txt").exists());
     // No SystemStructure.ssd.
@@ -302,4 +306,235 @@ fn an_external_parameter_file_and_a_prefix_are_honoured() {
     assert_eq!(b.parameters[0].name, "x");
     assert_eq!(b.parameters[0].value, Value::Real(-0.25));
     assert_eq!(b.parameters[1].name, "gain"); // the system-level binding comes after
+}
+
+// -------------------------------------------------------------------------------------------
+// Hostile system files (issue 15, items 2, 3, 4, 10, 11; docs/limits.md).
+
+/// A system of `n` components (named by `name(k)`), all of `fmus/A.fmu`, and `connections`.
+fn generated_ssd(n: usize, name: impl Fn(usize) -> String, connections: &str) -> String {
+    let mut s = format!("{HEAD}  <ssd:System name=\"big\">\n    <ssd:Elements>\n");
+    for k in 0..n {
+        s.push_str(&format!(
+            "      <ssd:Component name=\"{}\" source=\"fmus/A.fmu\"><ssd:Connectors><ssd:Connector name=\"u\" kind=\"input\"/></ssd:Connectors></ssd:Component>\n",
+            name(k)
+        ));
+    }
+    s.push_str(&format!(
+        "    </ssd:Elements>\n    <ssd:Connections>{connections}</ssd:Connections>\n  </ssd:System>\n</ssd:SystemStructureDescription>\n"
+    ));
+    s
+}
+
+#[test]
+fn a_deeply_nested_ssd_is_refused_not_a_stack_overflow() {
+    let deep = format!(
+        "{HEAD}<ssd:System name=\"s\">{}{}</ssd:System></ssd:SystemStructureDescription>",
+        "<x>".repeat(150_000),
+        "</x>".repeat(150_000)
+    );
+    let dir = setup(&deep);
+    let path = dir.path().join("system.ssd");
+    // On a small stack, like the orchestrator's loader threads.
+    let msg = std::thread::Builder::new()
+        .stack_size(256 << 10)
+        .spawn(move || SystemDescription::read(&path).unwrap_err().to_string())
+        .unwrap()
+        .join()
+        .unwrap();
+    assert!(msg.contains("system.ssd:6: refused"), "{msg}");
+    assert!(msg.contains("nesting depth limit of 64"), "{msg}");
+}
+
+#[test]
+fn a_long_name_is_refused_without_echoing_it() {
+    let name = "n".repeat(4 << 20);
+    let dir = setup(&generated_ssd(1, |_| name.clone(), ""));
+    let e = read(dir.path()).unwrap_err();
+    assert!(matches!(e, SspError::Limit { .. }), "{e:?}");
+    let msg = e.to_string();
+    assert!(msg.len() < 400, "{} bytes", msg.len());
+    assert!(msg.contains("name length limit of 4096"), "{msg}");
+    assert!(msg.contains("4194304 bytes"), "{msg}");
+}
+
+#[test]
+fn many_duplicated_components_get_a_clear_error() {
+    // 20,000 components all named "c": the old pairwise check was quadratic.
+    let dir = setup(&generated_ssd(20_000, |_| "c".into(), ""));
+    let msg = read(dir.path()).unwrap_err().to_string();
+    assert!(
+        msg.contains(
+            "system.ssd:9: ssd:Component \"c\": duplicate component name (first on line 8)"
+        ),
+        "{msg}"
+    );
+}
+
+#[test]
+fn duplicated_connections_to_one_input_get_a_clear_error() {
+    let conn = "<ssd:Connection startElement=\"c0\" startConnector=\"y\" endElement=\"c1\" endConnector=\"u\"/>\n";
+    let dir = setup(&generated_ssd(2, |k| format!("c{k}"), &conn.repeat(20_000)));
+    let msg = read(dir.path()).unwrap_err().to_string();
+    assert!(msg.contains("ssd:Connection c0.y → c1.u"), "{msg}");
+    assert!(
+        msg.contains("the input is already connected (by the connection on line 11)"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn an_unknown_component_in_a_large_system_lists_a_bounded_number_of_names() {
+    let conn = "<ssd:Connection startElement=\"c0\" startConnector=\"y\" endElement=\"zz\" endConnector=\"u\"/>";
+    let dir = setup(&generated_ssd(5_000, |k| format!("c{k}"), conn));
+    let msg = read(dir.path()).unwrap_err().to_string();
+    assert!(
+        msg.contains("endElement \"zz\" is not a component"),
+        "{msg}"
+    );
+    assert!(msg.contains("c0, c1, c2"), "{msg}");
+    assert!(msg.contains("… 5000 in all"), "{msg}");
+    assert!(msg.len() < 600, "{msg}");
+}
+
+#[test]
+fn a_large_generated_system_reads_whole() {
+    // 30,000 components (90,000 elements, ~4 MB) and a system binding per component; names
+    // with dots resolve to the longest component name.
+    let n = 30_000;
+    let mut ssd = generated_ssd(n, |k| format!("c.{k}"), "");
+    let mut bindings = String::from(
+        "<ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues><ssv:ParameterSet version=\"1.0\" name=\"p\"><ssv:Parameters>",
+    );
+    for k in 0..n {
+        bindings.push_str(&format!(
+            "<ssv:Parameter name=\"c.{k}.gain\"><ssv:Real value=\"{k}\"/></ssv:Parameter>"
+        ));
+    }
+    bindings.push_str("</ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>");
+    ssd = ssd.replace("  </ssd:System>", &format!("{bindings}\n  </ssd:System>"));
+    let dir = setup(&ssd);
+    let sys = read(dir.path()).unwrap();
+    assert_eq!(sys.components.len(), n);
+    assert_eq!(sys.components[n - 1].name, format!("c.{}", n - 1));
+    assert_eq!(sys.components[n - 1].parameters[0].name, "gain");
+    assert_eq!(
+        sys.components[n - 1].parameters[0].value,
+        Value::Real((n - 1) as f64)
+    );
+    assert_eq!(sys.component("c.17").unwrap().line, 8 + 17);
+}
+
+/// Timing of the reader on large generated systems (a benchmark: printed, not asserted). Run with
+/// `cargo test --release -p orchestrator --test ssp -- --ignored --nocapture large_ssd_timing`.
+#[test]
+#[ignore = "long: a timing benchmark of the SSD reader on systems up to 1M elements"]
+fn large_ssd_timing() {
+    for n in [10_000, 40_000, 160_000, 320_000] {
+        let conns: String = (1..n)
+            .map(|k| {
+                format!(
+                    "<ssd:Connection startElement=\"c{}\" startConnector=\"y\" endElement=\"c{k}\" endConnector=\"u\"/>\n",
+                    k - 1
+                )
+            })
+            .collect();
+        let ssd = generated_ssd(n, |k| format!("c{k}"), &conns);
+        let dir = setup(&ssd);
+        let t = std::time::Instant::now();
+        let sys = read(dir.path()).unwrap();
+        let dt = t.elapsed();
+        let elements = 3 * n + n - 1;
+        println!(
+            "{n:>7} components, {elements:>8} elements, {:>6.1} MB: {:>8.3} s ({:.2} µs/element)",
+            ssd.len() as f64 / 1e6,
+            dt.as_secs_f64(),
+            dt.as_secs_f64() * 1e6 / elements as f64
+        );
+        assert_eq!(sys.connections.len(), n - 1);
+    }
+}
+
+#[cfg(unix)]
+#[test]
+fn a_source_that_is_not_a_regular_file_says_what_it_is() {
+    let cases = [
+        ("fmus", "is a directory"),
+        ("fifo.fmu", "is a FIFO (named pipe), not a regular file"),
+        ("/dev/null", "is a device, not a regular file"),
+    ];
+    for (source, what) in cases {
+        let dir = setup(&good_ssd().replace("fmus/A.fmu", source));
+        if source == "fifo.fmu" {
+            let fifo = dir.path().join(source);
+            let status = std::process::Command::new("mkfifo")
+                .arg(&fifo)
+                .status()
+                .unwrap();
+            assert!(status.success());
+        }
+        let e = read(dir.path()).unwrap_err();
+        assert!(matches!(e, SspError::NotAFile { .. }), "{source}: {e:?}");
+        let msg = e.to_string();
+        assert!(
+            msg.contains(&format!("component \"a\": source \"{source}\" {what}")),
+            "{msg}"
+        );
+        assert!(!msg.contains("not found"), "{msg}");
+    }
+    // Nothing there at all is still "not found".
+    let dir = setup(&good_ssd().replace("fmus/A.fmu", "nothing.fmu"));
+    assert!(matches!(
+        read(dir.path()).unwrap_err(),
+        SspError::MissingSource { .. }
+    ));
+}
+
+#[test]
+fn an_ssp_with_too_many_entries_is_refused_before_extraction() {
+    let dir = tempfile::tempdir().unwrap();
+    let many = dir.path().join("many.ssp");
+    let mut zip = zip::ZipWriter::new(fs::File::create(&many).unwrap());
+    let stored =
+        zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored);
+    zip.start_file(SSD_NAME, stored).unwrap();
+    zip.write_all(good_ssd().as_bytes()).unwrap();
+    for k in 0..orchestrator::ssp::MAX_SSP_ENTRIES {
+        zip.start_file(format!("e/{k}"), stored).unwrap();
+    }
+    zip.finish().unwrap();
+    let e = SystemDescription::read(&many).unwrap_err();
+    assert!(matches!(e, SspError::Archive { .. }), "{e:?}");
+    let msg = e.to_string();
+    assert!(msg.contains("many.ssp"), "{msg}");
+    assert!(
+        msg.contains("10001 entries exceed the limit of 10000"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn an_ssp_declaring_more_than_the_size_limit_is_refused_before_extraction() {
+    let dir = tempfile::tempdir().unwrap();
+    let bomb = dir.path().join("bomb.ssp");
+    write_zip(
+        &bomb,
+        &[(SSD_NAME, good_ssd().as_bytes()), ("zeros", &[0u8; 1000])],
+    );
+    // Make the central directory declare 3 GiB for "zeros".
+    let mut bytes = fs::read(&bomb).unwrap();
+    let at = (0..bytes.len() - 51)
+        .find(|&i| bytes[i..].starts_with(b"PK\x01\x02") && bytes[i + 46..].starts_with(b"zeros"))
+        .unwrap();
+    bytes[at + 24..at + 28].copy_from_slice(&(3u32 << 30).to_le_bytes());
+    fs::write(&bomb, bytes).unwrap();
+    let msg = SystemDescription::read(&bomb).unwrap_err().to_string();
+    assert!(msg.contains("bomb.ssp"), "{msg}");
+    assert!(
+        msg.contains(&format!(
+            "exceeds the limit of {} bytes",
+            orchestrator::ssp::MAX_SSP_SIZE
+        )),
+        "{msg}"
+    );
 }

@@ -184,6 +184,18 @@ pub fn excerpt_unquoted(s: &str) -> std::borrow::Cow<'_, str> {
     }
 }
 
+/// At most this many characters of a message from the XML parser are kept (it may quote names
+/// from the file).
+pub const MESSAGE_LEN: usize = 300;
+
+/// `message` cut to [`MESSAGE_LEN`] characters (with an ellipsis if cut).
+pub fn bounded_message(message: String) -> String {
+    match message.char_indices().nth(MESSAGE_LEN) {
+        None => message,
+        Some((cut, _)) => format!("{}…", &message[..cut]),
+    }
+}
+
 /// One attribute of an element, as written: key and raw (still escaped) value.
 pub type RawAttribute = (String, String);
 
@@ -248,7 +260,7 @@ impl XmlGuard {
         let mut attrs: Vec<RawAttribute> = Vec::new();
         // quick-xml's own duplicate check compares each key with all before it; ours is a set.
         for a in e.attributes().with_checks(false) {
-            let a = a.map_err(|err| ElementError::Xml(err.to_string()))?;
+            let a = a.map_err(|err| ElementError::Xml(bounded_message(err.to_string())))?;
             if attrs.len() == self.limits.max_attributes {
                 return Err(ElementError::Limit(LimitExceeded::Attributes {
                     limit: self.limits.max_attributes,

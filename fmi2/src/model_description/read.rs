@@ -28,7 +28,8 @@ use std::fmt;
 use quick_xml::Reader;
 use quick_xml::events::{BytesStart, Event};
 
-use super::limits::{ElementError, LimitExceeded, XmlGuard, XmlLimits, excerpt, excerpt_unquoted};
+use super::limits::{ElementError, LimitExceeded, XmlGuard, XmlLimits, bounded_message, excerpt, excerpt_unquoted,
+};
 use super::{
     BaseType, Causality, CoSimulation, DefaultExperiment, Initial, LogCategory, ModelDescription,
     ModelStructure, ScalarVariable, Unknown, Variability, VariableType,
@@ -277,7 +278,7 @@ impl Node {
 
 fn xml_error(xml: &str, byte: usize, message: String) -> ReadError {
     ReadError::new(
-        ReadErrorKind::Xml(message),
+        ReadErrorKind::Xml(bounded_message(message)),
         None,
         None,
         None,
