@@ -100,7 +100,10 @@ fn exercise(json: &str) -> Result<(), TestCaseError> {
         prop_assert_eq!(net.wa0.shape(), (net.na(), dim / 2));
         prop_assert!(net.critic_centers.iter().all(|v| v.is_finite()));
         // What parses writes back to the same network.
-        prop_assert_eq!(Network::from_json_str(&net.to_json_string()).ok(), Some(net));
+        prop_assert_eq!(
+            Network::from_json_str(&net.to_json_string()).ok(),
+            Some(net)
+        );
     }
     Ok(())
 }

@@ -28,7 +28,8 @@ use std::fmt;
 use quick_xml::Reader;
 use quick_xml::events::{BytesStart, Event};
 
-use super::limits::{ElementError, LimitExceeded, XmlGuard, XmlLimits, bounded_message, excerpt, excerpt_unquoted,
+use super::limits::{
+    ElementError, LimitExceeded, XmlGuard, XmlLimits, bounded_message, excerpt, excerpt_unquoted,
 };
 use super::{
     BaseType, Causality, CoSimulation, DefaultExperiment, Initial, LogCategory, ModelDescription,
@@ -907,7 +908,7 @@ pub fn check(md: &ModelDescription) -> Vec<String> {
     let n = vars.len();
     let var_label = |i: usize| -> String {
         match vars.get(i.wrapping_sub(1)) {
-            Some(v) => format!("variable {:?} (index {i})", v.name),
+            Some(v) => format!("variable {} (index {i})", excerpt(&v.name)),
             None => format!("index {i} (out of range 1..={n})"),
         }
     };
@@ -930,7 +931,8 @@ pub fn check(md: &ModelDescription) -> Vec<String> {
         && c != "structured"
     {
         p.push(format!(
-            "variableNamingConvention is {c:?}, expected \"flat\" or \"structured\""
+            "variableNamingConvention is {}, expected \"flat\" or \"structured\"",
+            excerpt(c)
         ));
     }
     match &md.co_simulation {
@@ -938,8 +940,8 @@ pub fn check(md: &ModelDescription) -> Vec<String> {
         Some(cs) => {
             if !is_c_identifier(&cs.model_identifier) {
                 p.push(format!(
-                    "CoSimulation modelIdentifier {:?} is not a C identifier",
-                    cs.model_identifier
+                    "CoSimulation modelIdentifier {} is not a C identifier",
+                    excerpt(&cs.model_identifier)
                 ));
             }
         }
@@ -948,7 +950,8 @@ pub fn check(md: &ModelDescription) -> Vec<String> {
         && !is_c_identifier(me)
     {
         p.push(format!(
-            "ModelExchange modelIdentifier {me:?} is not a C identifier"
+            "ModelExchange modelIdentifier {} is not a C identifier",
+            excerpt(me)
         ));
     }
     if let Some(de) = &md.default_experiment {
@@ -978,7 +981,7 @@ pub fn check(md: &ModelDescription) -> Vec<String> {
     let mut independents = 0;
     for (i, v) in vars.iter().enumerate() {
         let index = i + 1;
-        let what = format!("variable {:?}", v.name);
+        let what = format!("variable {}", excerpt(&v.name));
         if v.name.trim().is_empty() {
             p.push(format!("variable at index {index} has an empty name"));
         }
@@ -991,8 +994,8 @@ pub fn check(md: &ModelDescription) -> Vec<String> {
         let base = v.kind.base_type();
         if let Some(&first) = vrs.get(&(base, v.value_reference)) {
             p.push(format!(
-                "{what}: value reference {} of type {base:?} is also used by variable {:?} (an alias)",
-                v.value_reference, vars[first - 1].name
+                "{what}: value reference {} of type {base:?} is also used by variable {} (an alias)",
+                v.value_reference, excerpt(&vars[first - 1].name)
             ));
         } else {
             vrs.insert((base, v.value_reference), index);
