@@ -428,9 +428,10 @@ fn a_large_generated_system_reads_whole() {
 /// Timing of the reader on large generated systems (a benchmark: printed, not asserted). Run with
 /// `cargo test --release -p orchestrator --test ssp -- --ignored --nocapture large_ssd_timing`.
 #[test]
-#[ignore = "long: a timing benchmark of the SSD reader on systems up to 1M elements"]
+#[ignore = "long: a timing benchmark of the SSD reader on systems up to 960,000 elements"]
 fn large_ssd_timing() {
-    for n in [10_000, 40_000, 160_000, 320_000] {
+    // 240,000 components are 959,999 elements, just within the element limit.
+    for n in [10_000, 40_000, 160_000, 240_000] {
         let conns: String = (1..n)
             .map(|k| {
                 format!(

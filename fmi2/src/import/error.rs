@@ -181,13 +181,15 @@ pub enum ImportError {
     /// `modelDescription.xml` is not UTF-8 text.
     #[error("{}: not UTF-8 text (FMI 2.0 requires UTF-8)", path.display())]
     NotUtf8 {
-        /// The modelDescription.xml file.
+        /// The modelDescription.xml file (`x.fmu!modelDescription.xml` when it was extracted from
+        /// `x.fmu`).
         path: PathBuf,
     },
     /// `modelDescription.xml` could not be parsed.
     #[error("{}: {source}", path.display())]
     ModelDescription {
-        /// The modelDescription.xml file.
+        /// The modelDescription.xml file (`x.fmu!modelDescription.xml` when it was extracted from
+        /// `x.fmu`).
         path: PathBuf,
         /// The parse error (with position).
         source: ReadError,
@@ -195,13 +197,15 @@ pub enum ImportError {
     /// The FMU does not support co-simulation.
     #[error("{}: the FMU has no CoSimulation element (only co-simulation is supported)", path.display())]
     NotCoSimulation {
-        /// The modelDescription.xml file.
+        /// The modelDescription.xml file (`x.fmu!modelDescription.xml` when it was extracted from
+        /// `x.fmu`).
         path: PathBuf,
     },
     /// The `modelIdentifier` cannot name a file in `binaries/<platform>/`.
     #[error("{}: modelIdentifier {identifier:?} is not a valid file name", path.display())]
     InvalidModelIdentifier {
-        /// The modelDescription.xml file.
+        /// The modelDescription.xml file (`x.fmu!modelDescription.xml` when it was extracted from
+        /// `x.fmu`).
         path: PathBuf,
         /// The identifier.
         identifier: String,

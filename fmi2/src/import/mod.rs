@@ -94,15 +94,16 @@ struct FmuInner {
 
 /// The bytes of `modelDescription.xml`, refused without reading it whole if it is larger than
 /// the file size limit of the model-description reader (docs/limits.md).
-fn read_model_description(path: &Path) -> Result<Vec<u8>, ImportError> {
+/// `shown` is the name used in errors.
+fn read_model_description(path: &Path, shown: &Path) -> Result<Vec<u8>, ImportError> {
     use std::io::Read;
     let io = |source| ImportError::Io {
-        path: path.to_owned(),
+        path: shown.to_owned(),
         source,
     };
     let limit = XmlLimits::default().max_file_size;
     let too_large = |size| ImportError::ModelDescription {
-        path: path.to_owned(),
+        path: shown.to_owned(),
         source: ReadError::limit(LimitExceeded::FileSize { size, limit }),
     };
     let file = std::fs::File::open(path).map_err(io)?;
@@ -139,8 +140,18 @@ impl Fmu {
 
     /// Make an FMU of an already opened [`Archive`].
     pub fn from_archive(archive: Archive) -> Result<Fmu, ImportError> {
-        let md_path = archive.model_description_path();
-        let bytes = read_model_description(&md_path)?;
+        // Errors about the description name the `.fmu` it came from (`x.fmu!modelDescription.xml`),
+        // not the temporary directory, which is gone by the time the message is read.
+        let md_path = if archive.is_temporary() {
+            PathBuf::from(format!(
+                "{}!{}",
+                archive.source().display(),
+                archive::MODEL_DESCRIPTION
+            ))
+        } else {
+            archive.model_description_path()
+        };
+        let bytes = read_model_description(&archive.model_description_path(), &md_path)?;
         let text = String::from_utf8(bytes).map_err(|_| ImportError::NotUtf8 {
             path: md_path.clone(),
         })?;
