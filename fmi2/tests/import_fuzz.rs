@@ -3,7 +3,7 @@
 //! read with; error messages stay short whatever the input.
 //!
 //! Bounded runs here (a few hundred cases, seconds); the `#[ignore]`d `_long` variants run
-//! 20,000 cases each: `cargo test --release -p fmi2 --test import_fuzz -- --ignored`.
+//! 100,000 cases each: `cargo test --release -p fmi2 --test import_fuzz -- --ignored`.
 
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};
@@ -210,13 +210,13 @@ fn nesting_is_refused_exactly_past_the_depth_limit() {
 }
 
 #[test]
-#[ignore = "long: 20,000 mutated model descriptions"]
+#[ignore = "long: 100,000 mutated model descriptions"]
 fn mutated_model_descriptions_never_panic_long() {
-    run(20_000, mutated());
+    run(100_000, mutated());
 }
 
 #[test]
-#[ignore = "long: 20,000 random texts"]
+#[ignore = "long: 100,000 random texts"]
 fn random_text_never_panics_long() {
-    run(20_000, random_text());
+    run(100_000, random_text());
 }

@@ -2,7 +2,7 @@
 //! (`Network::from_json_str`, `Network::from_json_file`): random and mutated inputs never panic;
 //! they parse into a network whose shapes agree, or are refused with an error.
 //!
-//! Bounded runs here (a few hundred cases); the `#[ignore]`d `_long` variant runs 20,000:
+//! Bounded runs here (a few hundred cases); the `#[ignore]`d `_long` variant runs 200,000:
 //! `cargo test --release -p fmu-controller --test network_fuzz -- --ignored`.
 
 use proptest::prelude::*;
@@ -162,7 +162,7 @@ fn files_with_random_content_never_panic() {
 }
 
 #[test]
-#[ignore = "long: 20,000 mutated network files"]
+#[ignore = "long: 200,000 mutated network files"]
 fn mutated_network_files_never_panic_long() {
-    run(20_000, mutated());
+    run(200_000, mutated());
 }

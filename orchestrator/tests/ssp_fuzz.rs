@@ -2,7 +2,7 @@
 //! panic; they are read or refused with an error naming the file; error messages stay short;
 //! what is read has unique component names and one source per input.
 //!
-//! Bounded runs here (a few hundred cases); the `#[ignore]`d `_long` variants run 5,000 cases:
+//! Bounded runs here (a few hundred cases); the `#[ignore]`d `_long` variants run 25,000 cases:
 //! `cargo test --release -p orchestrator --test ssp_fuzz -- --ignored`.
 
 use std::collections::HashSet;
@@ -213,7 +213,7 @@ fn random_bytes_never_panic() {
 }
 
 #[test]
-#[ignore = "long: 5,000 mutated system files"]
+#[ignore = "long: 25,000 mutated system files"]
 fn mutated_systems_never_panic_long() {
-    run(5_000, mutated());
+    run(25_000, mutated());
 }
