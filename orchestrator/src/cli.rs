@@ -850,8 +850,27 @@ pub fn validate(path: &Path) -> Vec<String> {
         Err(e) => return vec![e.to_string()],
     };
     let mut problems = Vec::new();
+    // Each distinct FMU file once (a system of many instances of one FMU would otherwise extract,
+    // load and instantiate it once per component), named after its components.
+    let mut by_path: Vec<(&Path, Vec<&str>)> = Vec::new();
+    let mut index: std::collections::HashMap<&Path, usize> = std::collections::HashMap::new();
     for c in &desc.components {
-        problems.extend(validate_fmu(&c.path, &format!("component {:?}: ", c.name)));
+        let i = *index.entry(c.path.as_path()).or_insert_with(|| {
+            by_path.push((c.path.as_path(), Vec::new()));
+            by_path.len() - 1
+        });
+        by_path[i].1.push(&c.name);
+    }
+    for (fmu_path, names) in &by_path {
+        let prefix = match names.as_slice() {
+            [one] => format!("component {one:?}: "),
+            [first, rest @ ..] => format!(
+                "component {first:?} (and {} more of the same FMU): ",
+                rest.len()
+            ),
+            [] => String::new(),
+        };
+        problems.extend(validate_fmu(fmu_path, &prefix));
     }
     if !problems.is_empty() {
         return problems;
