@@ -26,7 +26,8 @@ pub enum Need {
     Libclang,
     /// A Python 3 with `venv` and `ensurepip`, for the cross-tool tests' `.venv`.
     PythonVenv,
-    /// valgrind, whose callgrind counts the benchmarks' instructions per step.
+    /// valgrind: callgrind counts the benchmarks' instructions per step, memcheck checks a short
+    /// co-simulation for leaks and invalid accesses.
     Valgrind,
 }
 
@@ -45,7 +46,9 @@ impl Need {
         match self {
             Need::Libclang => "the rust-fmi cross-check's bindgen loads libclang",
             Need::PythonVenv => "the cross-tool tests make a Python venv",
-            Need::Valgrind => "the benchmarks count instructions with callgrind",
+            Need::Valgrind => {
+                "the benchmarks count instructions with callgrind, and a memcheck run checks a short co-simulation"
+            }
         }
     }
 }
