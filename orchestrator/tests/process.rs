@@ -428,11 +428,37 @@ fn pack_ssp_to_a_full_device_says_so() {
 /// "Formatting argument out of range").
 #[test]
 fn info_bounds_a_huge_variable_name() {
-    use std::io::Read;
     let d = dirs();
-    let long = "v".repeat(70_000);
+    // Under the reader's name length limit (4096 bytes): `info` shows a bounded prefix.
+    let path = plant_with_long_name(&d, 4_000);
+    let out = run(&d, &["info", s(&path)]);
+    let stdout = text(&out.stdout);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(
+        stdout.contains("… (4000 characters)"),
+        "{}",
+        &stdout[..2000.min(stdout.len())]
+    );
+    assert!(stdout.len() < 20_000, "{} bytes", stdout.len());
+    // Over it: refused by the reader with a message that quotes only a prefix.
+    let path = plant_with_long_name(&d, 70_000);
+    let out = run(&d, &["info", s(&path)]);
+    let stderr = text(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        stderr.contains("is 70000 bytes, more than the name length limit"),
+        "{stderr}"
+    );
+    assert!(stderr.len() < 2_000, "{} bytes", stderr.len());
+    assert_eq!(left_in_tmp(&d), Vec::<String>::new());
+}
+
+/// The plant FMU with its `tau_p` renamed to a name of `len` characters.
+fn plant_with_long_name(d: &Dirs, len: usize) -> PathBuf {
+    use std::io::Read;
+    let long = "v".repeat(len);
     let mut src = zip::ZipArchive::new(fs::File::open(fmu("HelicopterPlant")).unwrap()).unwrap();
-    let path = d.out.join("long.fmu");
+    let path = d.out.join(format!("long{len}.fmu"));
     let mut dst = zip::ZipWriter::new(fs::File::create(&path).unwrap());
     for i in 0..src.len() {
         let mut e = src.by_index(i).unwrap();
@@ -454,16 +480,7 @@ fn info_bounds_a_huge_variable_name() {
         dst.write_all(&bytes).unwrap();
     }
     dst.finish().unwrap();
-    let out = run(&d, &["info", s(&path)]);
-    let stdout = text(&out.stdout);
-    assert!(out.status.success(), "{}", text(&out.stderr));
-    assert!(
-        stdout.contains("… (70000 characters)"),
-        "{}",
-        &stdout[..2000]
-    );
-    assert!(stdout.len() < 20_000, "{} bytes", stdout.len());
-    assert_eq!(left_in_tmp(&d), Vec::<String>::new());
+    path
 }
 
 /// An interrupted sweep leaves summary.csv.partial (the scenarios that ran), no summary.csv,
