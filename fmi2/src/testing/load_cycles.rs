@@ -55,6 +55,43 @@ pub fn heap_in_use() -> usize {
     m.uordblks + m.hblkhd
 }
 
+/// Allowed heap growth over the 1,000 measured cycles of [`assert_reloads_keep_the_heap_flat`]:
+/// 131 bytes a cycle, 200 times less than the smallest metadata table that used to leak per
+/// cycle (26 KB, the plant's), and above the one-off growth of the allocator's and the dynamic
+/// loader's own bookkeeping, which settles during the warm-up (measured for the controller:
+/// 94 KB after 5 warm-up cycles, 17 KB after 50, 2 KB after 200, the same after 1,000 or 3,000
+/// measured cycles: not a leak).
+pub const FLAT_HEAP_BOUND: i64 = 128 * 1024;
+
+/// The FMU crate test shared by every FMU: its cdylib (built from `crate_dir`, `lib_stem`,
+/// checked fresh by [`super::fmu_from_cdylib`] with the description `xml`) loaded and unloaded
+/// 50 + 1,000 times leaves the heap within [`FLAT_HEAP_BOUND`].
+pub fn assert_reloads_keep_the_heap_flat(
+    crate_dir: &Path,
+    lib_stem: &str,
+    model_identifier: &str,
+    xml: &str,
+    guid: &str,
+) {
+    drop(super::fmu_from_cdylib(crate_dir, lib_stem, model_identifier, xml, &[]).unwrap());
+    let lib = super::profile_dir().join(format!("lib{lib_stem}.so"));
+    let report = load_unload_cycles(&lib, guid, 50, 1000).unwrap();
+    eprintln!(
+        "{model_identifier}: {} cycles, heap {} -> {} bytes ({:+} bytes, {:.1} per cycle)",
+        report.cycles,
+        report.heap_before,
+        report.heap_after,
+        report.growth(),
+        report.growth() as f64 / report.cycles as f64
+    );
+    assert!(
+        report.growth() < FLAT_HEAP_BOUND,
+        "heap grew by {} bytes over {} cycles",
+        report.growth(),
+        report.cycles
+    );
+}
+
 /// Load the binary at `library`, run one instance of the FMU with GUID `guid` through a short
 /// life (instantiate, setup, initialization, one step of 1 ms, terminate, free) and unload it,
 /// `warm_up + cycles` times; report the heap in use around the last `cycles`.
