@@ -4,6 +4,9 @@
 fn main() {
     println!("cargo:rerun-if-changed=csrc/logger.c");
     println!("cargo:rerun-if-changed=build.rs");
+    if std::env::var_os("CARGO_FEATURE_IMPORT").is_none() {
+        return; // only the importer (feature `import`) calls the shim
+    }
     cc::Build::new()
         .file("csrc/logger.c")
         .warnings(true)

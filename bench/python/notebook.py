@@ -5,7 +5,7 @@ state attributes on every read, `env.store(t)` records every step), the notebook
 functions, and scipy's solve_ivp(RK45) per 1 ms step.
 
 The controller functions and constants are taken from the replica
-(dynamics/tests/data/generate_scipy_vectors.py), where they are the notebook's code verbatim; the
+(environments/tests/data/generate_scipy_vectors.py), where they are the notebook's code verbatim; the
 loop below is the notebook's `run_controller` verbatim (only its docstring shortened). So the
 difference to `original.py` (the replica's loop on a plain-numpy copy of the model) is exactly
 what c4dynamics' state machinery costs.
@@ -38,7 +38,7 @@ except ImportError:
     sys.exit(3)
 
 _spec = importlib.util.spec_from_file_location(
-    "replica", ROOT / "dynamics/tests/data/generate_scipy_vectors.py")
+    "replica", ROOT / "environments/tests/data/generate_scipy_vectors.py")
 replica = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(replica)
 backstepping, blf_control = replica.backstepping, replica.blf_control

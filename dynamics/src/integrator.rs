@@ -250,6 +250,60 @@ impl<const D: usize> Default for DormandPrince<D> {
     }
 }
 
+/// A state the integrator can advance: a fixed-size `[f64; D]`. Lets code generic over a plant
+/// name its state type (`[f64; 4]`) and get the matching [`DormandPrince<D>`] from it, since
+/// stable Rust cannot write `DormandPrince<{ 2 * n }>`.
+pub trait StateArray:
+    Copy + PartialEq + std::fmt::Debug + AsRef<[f64]> + AsMut<[f64]> + Send + Sync + 'static
+{
+    /// Number of components `D`.
+    const DIM: usize;
+    /// The integrator for this state.
+    type Integrator: Integrate<Self> + Clone + std::fmt::Debug + Send + Sync;
+    /// The zero state.
+    fn zeros() -> Self;
+}
+
+/// What [`StateArray::Integrator`] offers: [`DormandPrince::new`] and
+/// [`DormandPrince::integrate`] for the state type `S`.
+pub trait Integrate<S>: Sized {
+    /// An integrator with the given settings, validated.
+    fn with_settings(settings: IntegratorSettings) -> Result<Self, IntegratorError>;
+    /// Integrates `y' = f(t, y)` over `[t0, t0 + h]` (see [`DormandPrince::integrate`]).
+    fn advance(
+        &mut self,
+        f: impl FnMut(f64, &S) -> S,
+        t0: f64,
+        y: &mut S,
+        h: f64,
+    ) -> Result<StepStats, IntegratorError>;
+}
+
+impl<const D: usize> StateArray for [f64; D] {
+    const DIM: usize = D;
+    type Integrator = DormandPrince<D>;
+    fn zeros() -> Self {
+        [0.0; D]
+    }
+}
+
+impl<const D: usize> Integrate<[f64; D]> for DormandPrince<D> {
+    fn with_settings(settings: IntegratorSettings) -> Result<Self, IntegratorError> {
+        Self::new(settings)
+    }
+
+    #[inline]
+    fn advance(
+        &mut self,
+        f: impl FnMut(f64, &[f64; D]) -> [f64; D],
+        t0: f64,
+        y: &mut [f64; D],
+        h: f64,
+    ) -> Result<StepStats, IntegratorError> {
+        self.integrate(f, t0, y, h)
+    }
+}
+
 /// Whether every component is finite.
 fn all_finite<const D: usize>(x: &[f64; D]) -> bool {
     x.iter().all(|v| v.is_finite())

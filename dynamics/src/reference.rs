@@ -1,7 +1,8 @@
 //! Reference trajectories `xd(t)` with their exact first and second derivatives.
 //!
-//! The default (docs/design.md §3) is θd = Aθ·sin(Ωt), ψd = Aψ·cos(Ωt) with Aθ = 10°, Aψ = 15°,
-//! Ω = 1 rad/s.
+//! A [`SinusoidalReference`] gives every position coordinate `offset + A·sin(Ωt)` or
+//! `offset + A·cos(Ωt)` with one shared Ω (the helicopter's default, docs/design.md §3, is
+//! θd = 10°·sin(t), ψd = 15°·cos(t)); each environment picks its own channels.
 //!
 //! An amplitude given as a whole number of degrees is kept as `D × (π/180)` and applied as
 //! `(D·wave)·(π/180)`, the way the original notebook writes its reference, so the two agree to
@@ -9,15 +10,6 @@
 
 /// Degrees to radians, `π / 180`, as c4dynamics' `d2r = np.pi / 180`.
 pub const DEG_TO_RAD: f64 = std::f64::consts::PI / 180.0;
-
-/// Default pitch amplitude Aθ = 10° in radians (`10 · π/180`).
-pub const DEFAULT_THETA_AMP: f64 = 10.0 * DEG_TO_RAD;
-
-/// Default yaw amplitude Aψ = 15° in radians (`15 · π/180`).
-pub const DEFAULT_PSI_AMP: f64 = 15.0 * DEG_TO_RAD;
-
-/// Default angular frequency Ω of the reference (rad/s).
-pub const DEFAULT_OMEGA: f64 = 1.0;
 
 /// A desired trajectory for the `n` position-like coordinates of a plant.
 pub trait Reference {
@@ -38,7 +30,8 @@ pub enum Wave {
     Cos,
 }
 
-/// One channel: a waveform and its amplitude, stored as `coefficient × scale`.
+/// One channel: a waveform, its amplitude (stored as `coefficient × scale`) and the operating
+/// point it oscillates about.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Channel {
     /// Waveform.
@@ -47,6 +40,8 @@ pub struct Channel {
     pub coefficient: f64,
     /// Unit conversion applied last (`1.0` or [`DEG_TO_RAD`]).
     pub scale: f64,
+    /// Constant added to the position (not to its derivatives); `0` by default.
+    pub offset: f64,
 }
 
 impl Channel {
@@ -60,14 +55,32 @@ impl Channel {
                 wave,
                 coefficient: degrees,
                 scale: DEG_TO_RAD,
+                offset: 0.0,
             }
         } else {
             Self {
                 wave,
                 coefficient: amplitude,
                 scale: 1.0,
+                offset: 0.0,
             }
         }
+    }
+
+    /// `A·sin(Ωt)` of amplitude `amplitude`.
+    pub fn sin(amplitude: f64) -> Self {
+        Self::new(Wave::Sin, amplitude)
+    }
+
+    /// `A·cos(Ωt)` of amplitude `amplitude`.
+    pub fn cos(amplitude: f64) -> Self {
+        Self::new(Wave::Cos, amplitude)
+    }
+
+    /// The same channel about `offset` instead of 0.
+    pub fn about(mut self, offset: f64) -> Self {
+        self.offset = offset;
+        self
     }
 
     /// Amplitude in radians (`coefficient · scale`).
@@ -90,34 +103,24 @@ impl SinusoidalReference {
         Self { channels, omega }
     }
 
-    /// The helicopter reference of docs/design.md §3: θd = `theta_amp`·sin(Ωt), ψd =
-    /// `psi_amp`·cos(Ωt), amplitudes in rad, Ω = `omega` in rad/s.
-    pub fn helicopter(theta_amp: f64, psi_amp: f64, omega: f64) -> Self {
-        Self::new(
-            vec![
-                Channel::new(Wave::Sin, theta_amp),
-                Channel::new(Wave::Cos, psi_amp),
-            ],
-            omega,
-        )
-    }
-
     /// The channels, in coordinate order.
     pub fn channels(&self) -> &[Channel] {
         &self.channels
+    }
+
+    /// The channels, to change amplitudes and offsets in place.
+    pub fn channels_mut(&mut self) -> &mut [Channel] {
+        &mut self.channels
     }
 
     /// The angular frequency Ω (rad/s).
     pub fn omega(&self) -> f64 {
         self.omega
     }
-}
 
-impl Default for SinusoidalReference {
-    /// [`SinusoidalReference::helicopter`] with [`DEFAULT_THETA_AMP`], [`DEFAULT_PSI_AMP`],
-    /// [`DEFAULT_OMEGA`].
-    fn default() -> Self {
-        Self::helicopter(DEFAULT_THETA_AMP, DEFAULT_PSI_AMP, DEFAULT_OMEGA)
+    /// Sets the angular frequency Ω (rad/s).
+    pub fn set_omega(&mut self, omega: f64) {
+        self.omega = omega;
     }
 }
 
@@ -152,7 +155,7 @@ impl SinusoidalReference {
                 // d/dt A cos = −AΩ sin, d²/dt² = −AΩ² cos
                 Wave::Cos => (a * c, -aw * s, -aww * c),
             };
-            *xd = x * ch.scale;
+            *xd = x * ch.scale + ch.offset;
             *dxd = dx * ch.scale;
             *ddxd = ddx * ch.scale;
         }
@@ -163,6 +166,18 @@ impl SinusoidalReference {
 mod tests {
     use super::*;
 
+    const THETA_AMP: f64 = 10.0 * DEG_TO_RAD;
+    const PSI_AMP: f64 = 15.0 * DEG_TO_RAD;
+
+    /// θd = a·sin(Ωt), ψd = b·cos(Ωt), the helicopter's shape.
+    fn sin_cos(a: f64, b: f64, omega: f64) -> SinusoidalReference {
+        SinusoidalReference::new(vec![Channel::sin(a), Channel::cos(b)], omega)
+    }
+
+    fn helicopter_default() -> SinusoidalReference {
+        sin_cos(THETA_AMP, PSI_AMP, 1.0)
+    }
+
     fn sample(r: &SinusoidalReference, t: f64) -> [[f64; 2]; 3] {
         let mut out = [[0.0; 2]; 3];
         let [a, b, c] = &mut out;
@@ -172,9 +187,9 @@ mod tests {
 
     #[test]
     fn default_amplitudes_are_whole_degrees() {
-        assert_eq!(DEFAULT_THETA_AMP, 0.17453292519943295); // 10 * (np.pi / 180) in Python
-        assert_eq!(DEFAULT_PSI_AMP, 0.2617993877991494); // psi_ref at t = 0 in the reference
-        let r = SinusoidalReference::default();
+        assert_eq!(THETA_AMP, 0.17453292519943295); // 10 * (np.pi / 180) in Python
+        assert_eq!(PSI_AMP, 0.2617993877991494); // psi_ref at t = 0 in the reference
+        let r = helicopter_default();
         assert_eq!(r.channels()[0].coefficient, 10.0);
         assert_eq!(r.channels()[1].coefficient, 15.0);
         assert_eq!(r.channels()[0].scale, DEG_TO_RAD);
@@ -186,7 +201,7 @@ mod tests {
 
     #[test]
     fn values_and_exact_derivatives() {
-        let r = SinusoidalReference::helicopter(0.2, 0.3, 2.0);
+        let r = sin_cos(0.2, 0.3, 2.0);
         let t = 0.7;
         let [x, dx, ddx] = sample(&r, t);
         let (s, c) = ((2.0 * t).sin(), (2.0 * t).cos());
@@ -203,14 +218,14 @@ mod tests {
         }
     }
 
-    /// The ported `sin_cos` gives the reference the platform's bits: every 1 ms sample of
-    /// 100 s, for the default and two other references.
+    /// The reference is the platform's `sin`/`cos` to the bit: every 1 ms sample of 100 s,
+    /// for the helicopter's default and two other references.
     #[test]
     fn samples_match_the_platform_sin_cos() {
         for r in [
-            SinusoidalReference::default(),
-            SinusoidalReference::helicopter(0.2, 0.3, 2.0),
-            SinusoidalReference::helicopter(DEFAULT_THETA_AMP, -0.1, 0.7),
+            helicopter_default(),
+            sin_cos(0.2, 0.3, 2.0),
+            sin_cos(THETA_AMP, -0.1, 0.7),
         ] {
             for k in 0..=100_000u32 {
                 let t = f64::from(k) * 1e-3;
@@ -241,9 +256,20 @@ mod tests {
 
     #[test]
     fn default_at_zero() {
-        let [x, dx, ddx] = sample(&SinusoidalReference::default(), 0.0);
-        assert_eq!(x, [0.0, DEFAULT_PSI_AMP]);
-        assert_eq!(dx, [DEFAULT_THETA_AMP, -0.0]);
-        assert_eq!(ddx, [-0.0, -DEFAULT_PSI_AMP]);
+        let [x, dx, ddx] = sample(&helicopter_default(), 0.0);
+        assert_eq!(x, [0.0, PSI_AMP]);
+        assert_eq!(dx, [THETA_AMP, -0.0]);
+        assert_eq!(ddx, [-0.0, -PSI_AMP]);
+    }
+
+    #[test]
+    fn an_offset_moves_the_position_only() {
+        let r = SinusoidalReference::new(vec![Channel::sin(0.2).about(1.0)], 2.0);
+        let (mut x, mut dx, mut ddx) = ([0.0], [0.0], [0.0]);
+        r.sample(0.3, &mut x, &mut dx, &mut ddx);
+        let s = (0.6f64).sin();
+        assert_eq!(x[0], 0.2 * s + 1.0);
+        assert_eq!(dx[0], 0.2 * 2.0 * (0.6f64).cos());
+        assert_eq!(ddx[0], -(0.2 * 2.0 * 2.0) * s);
     }
 }

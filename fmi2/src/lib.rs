@@ -9,9 +9,14 @@
 //! - [`import`]: the master side: open a `.fmu`, parse its description, load its binary and drive
 //!   instances through a safe API.
 //! - [`testing`]: open the `cdylib` of a test build as an FMU (for FMU crates' tests).
+//!
+//! [`import`] and [`testing`] need the feature `import` (zip, libloading, tempfile): an FMU
+//! built on this crate links none of the importer.
 
 pub mod ffi;
+#[cfg(feature = "import")]
 pub mod import;
 pub mod model_description;
 pub mod slave;
+#[cfg(feature = "import")]
 pub mod testing;

@@ -33,7 +33,7 @@ impl Model for Integrator {
     fn info() -> ModelInfo {
         ModelInfo {
             model_name: "Integrator",
-            description: "test model",
+            description: "test model".into(),
             ..Default::default()
         }
     }

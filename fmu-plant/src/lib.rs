@@ -1,13 +1,22 @@
-//! `HelicopterPlant`: the 2-DOF laboratory helicopter (docs/design.md §2, §4.1) as an FMI 2.0
-//! co-simulation FMU.
+//! The plant FMU of any environment (docs/design.md §4.1, §11): `<Env>Plant` as an FMI 2.0
+//! co-simulation FMU, generic over [`Environment`]. Each shipped plant FMU is one
+//! `export_fmu!(PlantFmu<TheEnvironment>)` in a `cdylib` crate of `fmus/`.
 //!
-//! Inputs (motor voltages, disturbance torques) are held constant over a communication step;
-//! `fmi2DoStep` integrates the equations of motion with the embedded Dormand–Prince 5(4)
-//! method, adaptive within the step and never longer than `max_step`. The outputs are the
-//! state, which is also the initial state (start values, `initial="exact"`): no input reaches
-//! an output without a step, so there is no direct feedthrough.
+//! Variables, in value-reference order: the `m` inputs and the disturbance inputs; the `2n`
+//! states as outputs; the environment's parameters; the integrator settings (`max_step`,
+//! `rtol`, `atol`, `max_internal_steps`); the initial state `<state>_0`.
+//!
+//! Inputs are held constant over a communication step; `fmi2DoStep` integrates
+//! `x1' = x2, x2' = F(x) + G(x)·u + Gd(x)·d` with the embedded Dormand–Prince 5(4) method,
+//! adaptive within the step and never longer than `max_step`. No input reaches an output
+//! without a step (no direct feedthrough).
 
-use dynamics::{DormandPrince, Helicopter, HelicopterParams, IntegratorSettings};
+use dynamics::IntegratorSettings;
+use dynamics::integrator::{Integrate, StateArray};
+use environments::environment::{
+    Environment, check_parameters, nominal, state_names, state_units,
+};
+use environments::model::Model as PlantModel;
 use fmi2::model_description::DefaultExperiment;
 use fmi2::slave::{Context, Model, ModelError, ModelInfo, Variable};
 use serde::{Deserialize, Serialize};
@@ -16,39 +25,38 @@ use std::path::Path;
 /// The plant's whole state: everything an FMU state save must capture (the cached stepper is
 /// derived from the parameters).
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct Plant {
-    /// `[theta, psi, dtheta, dpsi]` in rad, rad/s.
-    x: [f64; 4],
-    /// `[Vp, Vy]` in V.
-    u: [f64; 2],
-    /// `[tau_p, tau_y]` in N·m.
-    tau: [f64; 2],
+#[serde(bound = "")]
+pub struct PlantFmu<E: Environment> {
+    /// The state `[positions, velocities]`.
+    x: E::State,
+    /// The initial state (`<state>_0`), copied into `x` while it is set.
+    x0: E::State,
+    /// The inputs `u` (length `m`).
+    u: Vec<f64>,
+    /// The disturbance inputs `d`.
+    d: Vec<f64>,
     /// Physical parameters.
-    params: HelicopterParams,
+    params: E::Params,
     /// Integrator tolerances and step limits.
     settings: Settings,
     /// The model and integrator, built from `params` and `settings` on the first step (both
-    /// are fixed after initialization; their setters drop it) instead of on every step. Not
-    /// part of a serialized FMU state: a deserialized instance rebuilds it.
+    /// are fixed afterwards); not serialized (rebuilt after a restore).
     #[serde(skip)]
-    stepper: Option<Stepper>,
+    stepper: Option<Stepper<E>>,
 }
 
-/// What a step needs besides the state: the model and the integrator with its stage scratch.
 #[derive(Debug, Clone)]
-struct Stepper {
-    plant: Helicopter,
-    integrator: DormandPrince<4>,
+struct Stepper<E: Environment> {
+    model: PlantModel<E>,
+    integrator: <E::State as StateArray>::Integrator,
 }
 
-/// The integrator parameters as FMU variables (a serializable mirror of
-/// [`IntegratorSettings`]).
+/// The integrator settings as FMU parameters.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct Settings {
     rtol: f64,
     atol: f64,
     max_step: f64,
-    /// As set (an FMI Integer); validated at initialization.
     max_internal_steps: i32,
 }
 
@@ -75,21 +83,16 @@ impl Default for Settings {
     }
 }
 
-/// scipy's RK45 (which the integrator mirrors) raises an rtol below this to this value.
+/// The smallest relative tolerance the integrator uses (scipy's RK45 floor, `100·ε`).
 const RTOL_FLOOR: f64 = 100.0 * f64::EPSILON;
 
-const STATE: [&str; 4] = ["theta", "psi", "dtheta", "dpsi"];
-
-impl Plant {
-    /// Refuse a step with a non-finite input. One branch on the hot path; the message is
-    /// built out of line.
+impl<E: Environment> PlantFmu<E> {
+    /// Inputs must be finite: a NaN would otherwise propagate silently through the state.
+    /// One sum tests all of them (NaN or ±inf in any term makes it non-finite).
     #[inline]
     fn check_finite(&self) -> Result<(), ModelError> {
-        let [vp, vy] = self.u;
-        let [tp, ty] = self.tau;
-        if (vp + vy + tp + ty).is_finite() {
-            // A sum of finite numbers can overflow to ±inf, so this is only a fast accept;
-            // the per-input check below decides when it fails.
+        let sum: f64 = self.u.iter().chain(&self.d).sum();
+        if sum.is_finite() {
             return Ok(());
         }
         self.non_finite_input()
@@ -97,56 +100,78 @@ impl Plant {
 
     #[cold]
     fn non_finite_input(&self) -> Result<(), ModelError> {
-        let named = [("Vp", self.u[0]), ("Vy", self.u[1])]
-            .into_iter()
-            .chain([("tau_p", self.tau[0]), ("tau_y", self.tau[1])]);
-        for (name, v) in named {
+        let names = E::INPUTS.iter().chain(E::DISTURBANCES);
+        for (q, v) in names.zip(self.u.iter().chain(&self.d)) {
             if !v.is_finite() {
                 return Err(ModelError::error(format!(
-                    "input {name} = {v} is not finite; the state is left at the last \
-                     communication point"
+                    "input {} = {v} is not finite; the state is left at the last \
+                     communication point",
+                    q.name
                 )));
             }
         }
+        // Finite terms whose sum overflows: not an error of any one input.
         Ok(())
     }
 
-    /// The cached model and integrator, built on first use.
-    fn stepper(&mut self) -> Result<&mut Stepper, ModelError> {
+    fn stepper(&mut self) -> Result<&mut Stepper<E>, ModelError> {
         if self.stepper.is_none() {
-            let integrator = DormandPrince::<4>::new(self.settings.integrator())
-                .map_err(|e| ModelError::error(e.to_string()))?;
+            let integrator = <E::State as StateArray>::Integrator::with_settings(
+                self.settings.integrator(),
+            )
+            .map_err(|e| ModelError::error(e.to_string()))?;
             self.stepper = Some(Stepper {
-                plant: Helicopter::new(self.params),
+                model: PlantModel::new(self.params),
                 integrator,
             });
         }
         Ok(self.stepper.as_mut().expect("built above"))
     }
+
+    /// The checks of `fmi2ExitInitializationMode`: parameters, integrator settings and a finite
+    /// state (`what` names it in the message: the initial state, or a restored one).
+    fn validate(&self, what: &str) -> Result<(), ModelError> {
+        check_parameters::<E>(&self.params, "").map_err(ModelError::error)?;
+        if self.settings.max_internal_steps < 1 {
+            return Err(ModelError::error(format!(
+                "max_internal_steps = {} must be >= 1",
+                self.settings.max_internal_steps
+            )));
+        }
+        self.settings
+            .integrator()
+            .validate()
+            .map_err(|e| ModelError::error(e.to_string()))?;
+        for (name, v) in state_names::<E>().iter().zip(self.x.as_ref()) {
+            if !v.is_finite() {
+                return Err(ModelError::error(format!(
+                    "{what} {name} = {v} is not finite"
+                )));
+            }
+        }
+        Ok(())
+    }
 }
 
-macro_rules! param {
-    ($name:literal, $field:ident, $unit:literal, $desc:literal) => {
-        Variable::real_parameter(
-            $name,
-            |m: &Plant| m.params.$field,
-            |m, v| {
-                m.params.$field = v;
-                m.stepper = None;
-            },
-        )
-        .unit($unit)
-        .describe($desc)
-    };
+/// A Real parameter of the plant that invalidates the cached stepper when set.
+fn parameter<E: Environment>(
+    name: impl Into<std::borrow::Cow<'static, str>>,
+    get: impl Fn(&PlantFmu<E>) -> f64 + Send + Sync + 'static,
+    set: impl Fn(&mut PlantFmu<E>, f64) + Send + Sync + 'static,
+) -> Variable<PlantFmu<E>> {
+    Variable::real_parameter(name, get, move |m, v| {
+        set(m, v);
+        m.stepper = None;
+    })
 }
 
-impl Model for Plant {
-    const MODEL_IDENTIFIER: &'static str = "HelicopterPlant";
+impl<E: Environment> Model for PlantFmu<E> {
+    const MODEL_IDENTIFIER: &'static str = E::PLANT_IDENTIFIER;
 
     fn info() -> ModelInfo {
         ModelInfo {
-            model_name: "HelicopterPlant",
-            description: "2-DOF laboratory helicopter (pitch, yaw) driven by two motor voltages",
+            model_name: E::PLANT_IDENTIFIER,
+            description: E::DESCRIPTION.into(),
             author: "neural learning controllers as FMUs",
             version: env!("CARGO_PKG_VERSION"),
             default_experiment: Some(DefaultExperiment {
@@ -159,85 +184,69 @@ impl Model for Plant {
     }
 
     fn variables() -> Vec<Variable<Self>> {
+        const { environments::environment::assert_shape::<E>() };
+        let n = E::POSITIONS.len();
         let none: [&str; 0] = [];
-        vec![
-            Variable::real_input("Vp", |m: &Plant| m.u[0], |m, v| m.u[0] = v)
-                .unit("V")
-                .describe("Pitch motor voltage"),
-            Variable::real_input("Vy", |m: &Plant| m.u[1], |m, v| m.u[1] = v)
-                .unit("V")
-                .describe("Yaw motor voltage"),
-            Variable::real_input("tau_p", |m: &Plant| m.tau[0], |m, v| m.tau[0] = v)
-                .unit("N.m")
-                .describe("External disturbance torque on the pitch axis"),
-            Variable::real_input("tau_y", |m: &Plant| m.tau[1], |m, v| m.tau[1] = v)
-                .unit("N.m")
-                .describe("External disturbance torque on the yaw axis"),
-            Variable::real_output_exact(STATE[0], |m: &Plant| m.x[0], |m, v| m.x[0] = v)
-                .unit("rad")
-                .describe("Pitch angle theta (start value = initial state)")
-                .depends_on(none),
-            Variable::real_output_exact(STATE[1], |m: &Plant| m.x[1], |m, v| m.x[1] = v)
-                .unit("rad")
-                .describe("Yaw angle psi (start value = initial state)")
-                .depends_on(none),
-            Variable::real_output_exact(STATE[2], |m: &Plant| m.x[2], |m, v| m.x[2] = v)
-                .unit("rad/s")
-                .describe("Pitch rate (start value = initial state)")
-                .depends_on(none),
-            Variable::real_output_exact(STATE[3], |m: &Plant| m.x[3], |m, v| m.x[3] = v)
-                .unit("rad/s")
-                .describe("Yaw rate (start value = initial state)")
-                .depends_on(none),
-            param!("Jp", jp, "kg.m2", "Pitch-axis moment of inertia"),
-            param!("Jy", jy, "kg.m2", "Yaw-axis moment of inertia"),
-            param!("Dp", dp, "N.m.s/rad", "Pitch viscous friction"),
-            param!("Dy", dy, "N.m.s/rad", "Yaw viscous friction"),
-            param!("Kpp", kpp, "N.m/V", "Pitch torque from the pitch motor"),
-            param!("Kpy", kpy, "N.m/V", "Pitch torque from the yaw motor"),
-            param!("Kyp", kyp, "N.m/V", "Yaw torque from the pitch motor"),
-            param!("Kyy", kyy, "N.m/V", "Yaw torque from the yaw motor"),
-            param!(
-                "Lcm",
-                lcm,
-                "m",
-                "Distance of the centre of mass from the pivot"
-            ),
-            param!("M", m, "kg", "Mass"),
-            param!("g", g, "m/s2", "Gravitational acceleration"),
-            Variable::real_parameter(
+        let mut v = Vec::new();
+        for (k, q) in E::INPUTS.iter().enumerate() {
+            v.push(
+                Variable::real_input(q.name, move |m: &Self| m.u[k], move |m, x| m.u[k] = x)
+                    .unit(q.unit)
+                    .describe(capitalised(q.description)),
+            );
+        }
+        for (k, q) in E::DISTURBANCES.iter().enumerate() {
+            v.push(
+                Variable::real_input(q.name, move |m: &Self| m.d[k], move |m, x| m.d[k] = x)
+                    .unit(q.unit)
+                    .describe(format!("External {}", q.description)),
+            );
+        }
+        let (names, units) = (state_names::<E>(), state_units::<E>());
+        let describe_state = |k: usize| {
+            let q = &E::POSITIONS[k % n];
+            if k < n {
+                capitalised(q.description)
+            } else {
+                format!("Rate of the {}", q.description)
+            }
+        };
+        for (k, (name, unit)) in names.iter().zip(&units).enumerate() {
+            v.push(
+                Variable::real_output(name.clone(), move |m: &Self| m.x.as_ref()[k])
+                    .unit(unit.clone())
+                    .describe(describe_state(k))
+                    .depends_on(none),
+            );
+        }
+        for (k, p) in E::PARAMETERS.iter().enumerate() {
+            v.push(
+                parameter(
+                    p.name,
+                    move |m: &Self| m.params.as_ref()[k],
+                    move |m, x| m.params.as_mut()[k] = x,
+                )
+                .unit(p.unit)
+                .describe(capitalised(p.description)),
+            );
+        }
+        v.extend([
+            parameter(
                 "max_step",
-                |m: &Plant| m.settings.max_step,
-                |m, v| {
-                    m.settings.max_step = v;
-                    m.stepper = None;
-                },
+                |m: &Self| m.settings.max_step,
+                |m, x| m.settings.max_step = x,
             )
             .unit("s")
             .describe("Longest internal integration step"),
-            Variable::real_parameter(
-                "rtol",
-                |m: &Plant| m.settings.rtol,
-                |m, v| {
-                    m.settings.rtol = v;
-                    m.stepper = None;
-                },
-            )
-            .describe("Relative tolerance of the integrator"),
-            Variable::real_parameter(
-                "atol",
-                |m: &Plant| m.settings.atol,
-                |m, v| {
-                    m.settings.atol = v;
-                    m.stepper = None;
-                },
-            )
-            .describe("Absolute tolerance of the integrator"),
+            parameter("rtol", |m: &Self| m.settings.rtol, |m, x| m.settings.rtol = x)
+                .describe("Relative tolerance of the integrator"),
+            parameter("atol", |m: &Self| m.settings.atol, |m, x| m.settings.atol = x)
+                .describe("Absolute tolerance of the integrator"),
             Variable::integer_parameter(
                 "max_internal_steps",
-                |m: &Plant| m.settings.max_internal_steps,
-                |m, v| {
-                    m.settings.max_internal_steps = v;
+                |m: &Self| m.settings.max_internal_steps,
+                |m, x| {
+                    m.settings.max_internal_steps = x;
                     m.stepper = None;
                 },
             )
@@ -245,15 +254,32 @@ impl Model for Plant {
                 "Most internal steps one fmi2DoStep may take; a longer step is discarded \
                  with a message instead of hanging",
             ),
-        ]
+        ]);
+        for (k, (name, unit)) in names.iter().zip(units).enumerate() {
+            v.push(
+                Variable::real_parameter(
+                    format!("{name}_0"),
+                    move |m: &Self| m.x0.as_ref()[k],
+                    move |m, x| {
+                        m.x0.as_mut()[k] = x;
+                        m.x.as_mut()[k] = x;
+                    },
+                )
+                .unit(unit)
+                .describe(format!("Initial value of {name}")),
+            );
+        }
+        v
     }
 
     fn new(_resources: Option<&Path>) -> Self {
-        Plant {
-            x: [0.0; 4],
-            u: [0.0; 2],
-            tau: [0.0; 2],
-            params: HelicopterParams::default(),
+        let x0 = E::initial_state();
+        PlantFmu {
+            x: x0,
+            x0,
+            u: vec![0.0; E::INPUTS.len()],
+            d: vec![0.0; E::DISTURBANCES.len()],
+            params: nominal::<E>(),
             settings: Settings::default(),
             stepper: None,
         }
@@ -279,40 +305,22 @@ impl Model for Plant {
         self.stepper()?;
         // Fields borrowed one by one: the integrator works on the state in place (it leaves
         // `x` unchanged on error) and reads the inputs where they are, no copies.
-        let Some(Stepper { plant, integrator }) = &mut self.stepper else {
+        let Some(Stepper { model, integrator }) = &mut self.stepper else {
             unreachable!("built by stepper()")
         };
-        plant
-            .integrate(integrator, t, &mut self.x, &self.u, &self.tau, h)
+        model
+            .integrate(integrator, t, &mut self.x, &self.u, &self.d, h)
             .map_err(|e| ModelError::discard(format!("step from t = {t} by {h} s: {e}")))?;
         Ok(())
     }
 }
 
-impl Plant {
-    /// The checks of `fmi2ExitInitializationMode`: parameters, integrator settings and a finite
-    /// state (`what` names it in the message: the initial state, or a restored one).
-    fn validate(&self, what: &str) -> Result<(), ModelError> {
-        self.params.validate().map_err(ModelError::error)?;
-        if self.settings.max_internal_steps < 1 {
-            return Err(ModelError::error(format!(
-                "max_internal_steps = {} must be >= 1",
-                self.settings.max_internal_steps
-            )));
-        }
-        self.settings
-            .integrator()
-            .validate()
-            .map_err(|e| ModelError::error(e.to_string()))?;
-        for (name, v) in STATE.iter().zip(self.x) {
-            if !v.is_finite() {
-                return Err(ModelError::error(format!(
-                    "{what} {name} = {v} is not finite"
-                )));
-            }
-        }
-        Ok(())
+/// `pitch angle` → `Pitch angle` (descriptions in the tables are written lower-case so they
+/// also read inside a sentence).
+fn capitalised(s: &str) -> String {
+    let mut c = s.chars();
+    match c.next() {
+        Some(first) => first.to_uppercase().chain(c).collect(),
+        None => String::new(),
     }
 }
-
-fmi2::export_fmu!(Plant);

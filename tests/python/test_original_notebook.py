@@ -1,7 +1,7 @@
 """The original Python the benchmark times (docs/design.md §10 B1 (c)) is really the original.
 
 `bench/python/notebook.py` runs the notebook's loop on the real c4dynamics 2.6.0 environment;
-`bench/python/original.py` runs the replica (dynamics/tests/data/generate_scipy_vectors.py),
+`bench/python/original.py` runs the replica (environments/tests/data/generate_scipy_vectors.py),
 which copies c4dynamics' helicopter model so the test vectors need no c4dynamics. These tests
 pin both claims: the copied model terms equal c4dynamics' bit for bit, and the notebook loop on
 c4dynamics reproduces the reference run.
@@ -22,7 +22,7 @@ from c4dynamics.envs.environments import helicopter
 
 
 def _replica():
-    path = REPO_ROOT / "dynamics/tests/data/generate_scipy_vectors.py"
+    path = REPO_ROOT / "environments/tests/data/generate_scipy_vectors.py"
     spec = importlib.util.spec_from_file_location("replica", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)

@@ -71,33 +71,66 @@ enum Cmd {
     },
 }
 
-/// One FMU crate of the workspace and its model identifier.
+/// One FMU crate of the workspace (a `cdylib` in `fmus/` with `[package.metadata.fmu]`).
 pub struct FmuCrate {
     /// Cargo package name.
-    pub package: &'static str,
+    pub package: String,
     /// File stem of the cdylib cargo builds (`lib<stem>.so`).
-    pub lib_stem: &'static str,
+    pub lib_stem: String,
     /// `modelIdentifier` (name of the `.fmu` and of its binary).
-    pub model_identifier: &'static str,
+    pub model_identifier: String,
     /// Files copied into the FMU's `resources/` folder (relative to the workspace root).
-    pub resources: &'static [&'static str],
+    pub resources: Vec<String>,
 }
 
-/// The FMUs this workspace ships.
-pub const FMUS: &[FmuCrate] = &[
-    FmuCrate {
-        package: "fmu-plant",
-        lib_stem: "helicopter_plant",
-        model_identifier: "HelicopterPlant",
-        resources: &[],
-    },
-    FmuCrate {
-        package: "fmu-controller",
-        lib_stem: "learning_controller",
-        model_identifier: "LearningController",
-        resources: &["tests/data/reference/seed42_network.json"],
-    },
-];
+/// The FMUs this workspace ships: every package with `[package.metadata.fmu]` (the crates of
+/// `fmus/`, one per FMU), found with `cargo metadata`, sorted by model identifier.
+pub fn fmu_crates() -> Result<Vec<FmuCrate>> {
+    let out = cargo()
+        .args(["metadata", "--no-deps", "--format-version", "1", "--offline"])
+        .output()
+        .context("cannot run cargo metadata")?;
+    if !out.status.success() {
+        bail!(
+            "cargo metadata failed: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    let meta: serde_json::Value = serde_json::from_slice(&out.stdout)?;
+    let mut fmus = Vec::new();
+    for p in meta["packages"].as_array().into_iter().flatten() {
+        let Some(fmu) = p["metadata"].get("fmu") else {
+            continue;
+        };
+        let package = p["name"].as_str().unwrap_or_default().to_string();
+        let lib_stem = p["targets"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .find(|t| t["kind"].as_array().is_some_and(|k| k.iter().any(|k| k == "cdylib")))
+            .and_then(|t| t["name"].as_str())
+            .with_context(|| format!("{package}: [package.metadata.fmu] but no cdylib target"))?
+            .replace('-', "_");
+        let model_identifier = fmu["model-identifier"]
+            .as_str()
+            .with_context(|| format!("{package}: [package.metadata.fmu] has no model-identifier"))?
+            .to_string();
+        let resources = fmu["resources"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(|r| r.as_str().map(str::to_string))
+            .collect();
+        fmus.push(FmuCrate {
+            package,
+            lib_stem,
+            model_identifier,
+            resources,
+        });
+    }
+    fmus.sort_by(|a, b| a.model_identifier.cmp(&b.model_identifier));
+    Ok(fmus)
+}
 
 /// The workspace root (parent of this crate's manifest dir).
 pub fn root() -> PathBuf {
@@ -129,16 +162,17 @@ pub fn cargo() -> Command {
 
 /// Build and package every FMU; returns the `.fmu` paths.
 pub fn build_fmus() -> Result<Vec<PathBuf>> {
+    let fmus = fmu_crates()?;
     let mut build = cargo();
     build.args(["build", "--release"]);
-    for f in FMUS {
-        build.args(["-p", f.package]);
+    for f in &fmus {
+        build.args(["-p", &f.package]);
     }
     run(&mut build)?;
     let out_dir = root().join("target/fmu");
     std::fs::create_dir_all(&out_dir)?;
     let mut paths = Vec::new();
-    for f in FMUS {
+    for f in &fmus {
         let so = root().join(format!("target/release/lib{}.so", f.lib_stem));
         let path = package::package_fmu(f, &so, &out_dir)?;
         eprintln!("packaged {}", path.display());

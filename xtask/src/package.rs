@@ -91,7 +91,7 @@ pub fn package_fmu(fmu: &FmuCrate, so: &Path, out_dir: &Path) -> Result<PathBuf>
     zip.start_file("documentation/index.html", opts)?;
     zip.write_all(html.as_bytes())?;
     zip.add_directory("resources/", opts)?;
-    for r in fmu.resources {
+    for r in &fmu.resources {
         let src = root().join(r);
         let name = Path::new(r)
             .file_name()

@@ -1,8 +1,10 @@
-//! `floor [--steps N] [--off]`: time the in-process closed loop; prints one JSON line.
+//! `floor [--environment NAME] [--steps N] [--off]`: time the in-process closed loop of one
+//! environment's demo scenario; prints one JSON line.
 
 use std::time::Instant;
 
 use clap::Parser;
+use environments::{Arm2, Attitude, Helicopter};
 
 /// Time the in-process closed loop (controller and plant called directly, no FMI) and print
 /// one JSON line {"wall_s", "us_per_step", "steps", "final_state"}.
@@ -14,12 +16,23 @@ struct Args {
     /// Learning off.
     #[arg(long)]
     off: bool,
+    /// The environment (its name as in `environments`, any case): Helicopter (with the
+    /// original's seed-42 network), Arm2, Attitude (with the FMU's default network, seed 42).
+    #[arg(long, default_value = "Helicopter")]
+    environment: String,
 }
 
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
     let start = Instant::now();
-    let run = bench::run_floor(!args.off, args.steps, 1e-3)?;
+    let (on, steps, h) = (!args.off, args.steps, 1e-3);
+    let net = bench::seed42_network_path();
+    let run = match args.environment.to_ascii_lowercase().as_str() {
+        "helicopter" => bench::run_floor::<Helicopter>(on, Some(&net), steps, h)?,
+        "arm2" => bench::run_floor::<Arm2>(on, None, steps, h)?,
+        "attitude" => bench::run_floor::<Attitude>(on, None, steps, h)?,
+        other => anyhow::bail!("unknown environment {other:?} (Helicopter, Arm2, Attitude)"),
+    };
     let wall = start.elapsed().as_secs_f64();
     println!(
         "{}",

@@ -17,8 +17,8 @@ use std::ffi::CString;
 pub struct ModelInfo {
     /// `modelName`.
     pub model_name: &'static str,
-    /// `description`.
-    pub description: &'static str,
+    /// `description` (owned: a generic model composes it from its parameters' names).
+    pub description: std::borrow::Cow<'static, str>,
     /// `author`.
     pub author: &'static str,
     /// `version` of the model.
@@ -92,12 +92,12 @@ pub fn describe<M: Model>(variables: &[Variable<M>]) -> ModelDescription {
             let start = v.has_start();
             let kind = match &v.access {
                 Access::Real(get, _) => {
-                    if let Some(u) = v.unit {
+                    if let Some(u) = &v.unit {
                         units.insert(u.to_string());
                     }
                     VariableType::Real {
                         start: start.then(|| get(&defaults)),
-                        unit: v.unit.map(str::to_string),
+                        unit: v.unit.as_ref().map(|u| u.to_string()),
                         declared_type: None,
                         min: None,
                         max: None,
@@ -185,7 +185,7 @@ pub fn describe<M: Model>(variables: &[Variable<M>]) -> ModelDescription {
         fmi_version: "2.0".into(),
         model_name: info.model_name.into(),
         guid: String::new(),
-        description: (!info.description.is_empty()).then(|| info.description.into()),
+        description: (!info.description.is_empty()).then(|| info.description.to_string()),
         author: (!info.author.is_empty()).then(|| info.author.into()),
         version: (!info.version.is_empty()).then(|| info.version.into()),
         copyright: None,

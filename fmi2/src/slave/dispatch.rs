@@ -9,12 +9,7 @@
 //! message from the full [`Variable`] table.
 
 use super::state::InstanceState;
-use super::variable::{Access, SetPhase, Variable};
-
-/// A getter of a `T` variable of model `M`.
-type Getter<M, T> = fn(&M) -> T;
-/// A setter of a `T` variable of model `M`.
-type Setter<M, T> = fn(&mut M, T);
+use super::variable::{Access, Getter, SetPhase, Setter, Variable};
 
 /// One table, index = value reference.
 type Table<F> = Box<[Option<F>]>;
@@ -29,17 +24,17 @@ pub struct TypedDispatch<M, T> {
 impl<M, T> TypedDispatch<M, T> {
     fn build(
         variables: &[Variable<M>],
-        accessors: impl Fn(&Access<M>) -> Option<(Getter<M, T>, Option<Setter<M, T>>)>,
+        accessors: impl Fn(&Access<M>) -> Option<(&Getter<M, T>, &Option<Setter<M, T>>)>,
     ) -> Self {
         let get = variables
             .iter()
-            .map(|v| accessors(&v.access).map(|(g, _)| g))
+            .map(|v| accessors(&v.access).map(|(g, _)| g.clone()))
             .collect();
         let set_in = |phase: SetPhase| {
             variables
                 .iter()
                 .map(|v| match accessors(&v.access) {
-                    Some((_, Some(s))) if v.settable(phase) => Some(s),
+                    Some((_, Some(s))) if v.settable(phase) => Some(s.clone()),
                     _ => None,
                 })
                 .collect()
@@ -56,8 +51,8 @@ impl<M, T> TypedDispatch<M, T> {
 
     /// The getter of `vr`, `None` if `vr` is unknown or of another type.
     #[inline]
-    pub fn getter(&self, vr: u32) -> Option<Getter<M, T>> {
-        self.get.get(vr as usize).copied().flatten()
+    pub fn getter(&self, vr: u32) -> Option<&Getter<M, T>> {
+        self.get.get(vr as usize).and_then(Option::as_ref)
     }
 
     /// The setter table of the phase an instance in `state` sets in, index = value reference
@@ -87,15 +82,15 @@ impl<M> Dispatch<M> {
     pub fn build(variables: &[Variable<M>]) -> Self {
         Dispatch {
             real: TypedDispatch::build(variables, |a| match a {
-                Access::Real(g, s) => Some((*g, *s)),
+                Access::Real(g, s) => Some((g, s)),
                 _ => None,
             }),
             integer: TypedDispatch::build(variables, |a| match a {
-                Access::Integer(g, s) => Some((*g, *s)),
+                Access::Integer(g, s) => Some((g, s)),
                 _ => None,
             }),
             boolean: TypedDispatch::build(variables, |a| match a {
-                Access::Boolean(g, s) => Some((*g, *s)),
+                Access::Boolean(g, s) => Some((g, s)),
                 _ => None,
             }),
         }

@@ -406,7 +406,7 @@ impl<M: Model> Instance<M> {
         let worst = self.prepare_get("fmi2GetString", vrs.len(), vrs.len())?;
         let mut strings = Vec::with_capacity(vrs.len());
         for vr in vrs {
-            match self
+            match &self
                 .variable(*vr, BaseType::String, "fmi2GetString")?
                 .access
             {
@@ -480,7 +480,7 @@ impl<M: Model> Instance<M> {
             // SAFETY: the search above found every `vr` in bounds of `setters` with a setter
             // there; `setters` is a `'static` table nothing can change in between. (Looking
             // again would cost a bounds check and a `None` test per value, on every step.)
-            let set = unsafe { setters.get_unchecked(*vr as usize).unwrap_unchecked() };
+            let set = unsafe { setters.get_unchecked(*vr as usize).as_ref().unwrap_unchecked() };
             set(&mut self.model, *value);
         }
         Ok(worst)
@@ -537,7 +537,7 @@ impl<M: Model> Instance<M> {
     pub fn set_string(&mut self, vrs: &[u32], values: &[&str]) -> CallResult {
         self.check_settable("fmi2SetString", vrs, values.len(), BaseType::String)?;
         for (vr, value) in vrs.iter().zip(values) {
-            if let Access::String(_, Some(set)) = self.meta.variables[*vr as usize].access {
+            if let Access::String(_, Some(set)) = &self.meta.variables[*vr as usize].access {
                 set(&mut self.model, value);
             }
         }

@@ -7,6 +7,15 @@
 
 use crate::model_description::{BaseType, Causality, Initial, Variability};
 use std::borrow::Cow;
+use std::sync::Arc;
+
+/// Reads one variable of model `M` as a `T`. A closure (not a `fn` pointer) so a generic model
+/// can make one accessor per element of a per-dimension array (`x[k]` for `k` in `0..2n`).
+pub type Getter<M, T> = Arc<dyn Fn(&M) -> T + Send + Sync>;
+/// Writes one variable of model `M` from a `T` (see [`Getter`]).
+pub type Setter<M, T> = Arc<dyn for<'a> Fn(&mut M, T) + Send + Sync>;
+/// Writes a String variable (the value is borrowed from the caller's C string).
+pub type StrSetter<M> = Arc<dyn for<'a> Fn(&mut M, &'a str) + Send + Sync>;
 
 /// How the runtime reads and writes one variable of model `M`.
 ///
@@ -15,13 +24,13 @@ use std::borrow::Cow;
 /// environment may never set (calculated outputs).
 pub enum Access<M> {
     /// An `fmi2Real`.
-    Real(fn(&M) -> f64, Option<fn(&mut M, f64)>),
+    Real(Getter<M, f64>, Option<Setter<M, f64>>),
     /// An `fmi2Integer`.
-    Integer(fn(&M) -> i32, Option<fn(&mut M, i32)>),
+    Integer(Getter<M, i32>, Option<Setter<M, i32>>),
     /// An `fmi2Boolean`.
-    Boolean(fn(&M) -> bool, Option<fn(&mut M, bool)>),
+    Boolean(Getter<M, bool>, Option<Setter<M, bool>>),
     /// An `fmi2String`.
-    String(fn(&M) -> String, Option<fn(&mut M, &str)>),
+    String(Getter<M, String>, Option<StrSetter<M>>),
 }
 
 impl<M> Access<M> {
@@ -58,7 +67,7 @@ pub struct Variable<M> {
     /// Explicit `initial` attribute, if any.
     pub initial: Option<Initial>,
     /// Unit name (Real only), declared in UnitDefinitions.
-    pub unit: Option<&'static str>,
+    pub unit: Option<Cow<'static, str>>,
     /// Names of the inputs an output depends on directly: `None` = may depend on all (attribute
     /// absent), `Some(&[])` = no direct feedthrough (`dependencies=""`).
     pub depends_on: Option<Vec<Cow<'static, str>>>,
@@ -88,80 +97,83 @@ impl<M> Variable<M> {
     /// A continuous Real input.
     pub fn real_input(
         name: impl Into<Cow<'static, str>>,
-        get: fn(&M) -> f64,
-        set: fn(&mut M, f64),
+        get: impl Fn(&M) -> f64 + Send + Sync + 'static,
+        set: impl Fn(&mut M, f64) + Send + Sync + 'static,
     ) -> Self {
         Self::new(
             name,
             Causality::Input,
             Variability::Continuous,
-            Access::Real(get, Some(set)),
+            Access::Real(Arc::new(get), Some(Arc::new(set))),
         )
     }
 
     /// A Real parameter (fixed unless made [`tunable`](Self::tunable)).
     pub fn real_parameter(
         name: impl Into<Cow<'static, str>>,
-        get: fn(&M) -> f64,
-        set: fn(&mut M, f64),
+        get: impl Fn(&M) -> f64 + Send + Sync + 'static,
+        set: impl Fn(&mut M, f64) + Send + Sync + 'static,
     ) -> Self {
         Self::new(
             name,
             Causality::Parameter,
             Variability::Fixed,
-            Access::Real(get, Some(set)),
+            Access::Real(Arc::new(get), Some(Arc::new(set))),
         )
     }
 
     /// An Integer parameter (fixed).
     pub fn integer_parameter(
         name: impl Into<Cow<'static, str>>,
-        get: fn(&M) -> i32,
-        set: fn(&mut M, i32),
+        get: impl Fn(&M) -> i32 + Send + Sync + 'static,
+        set: impl Fn(&mut M, i32) + Send + Sync + 'static,
     ) -> Self {
         Self::new(
             name,
             Causality::Parameter,
             Variability::Fixed,
-            Access::Integer(get, Some(set)),
+            Access::Integer(Arc::new(get), Some(Arc::new(set))),
         )
     }
 
     /// A Boolean parameter (fixed).
     pub fn boolean_parameter(
         name: impl Into<Cow<'static, str>>,
-        get: fn(&M) -> bool,
-        set: fn(&mut M, bool),
+        get: impl Fn(&M) -> bool + Send + Sync + 'static,
+        set: impl Fn(&mut M, bool) + Send + Sync + 'static,
     ) -> Self {
         Self::new(
             name,
             Causality::Parameter,
             Variability::Fixed,
-            Access::Boolean(get, Some(set)),
+            Access::Boolean(Arc::new(get), Some(Arc::new(set))),
         )
     }
 
     /// A String parameter (fixed).
     pub fn string_parameter(
         name: impl Into<Cow<'static, str>>,
-        get: fn(&M) -> String,
-        set: fn(&mut M, &str),
+        get: impl Fn(&M) -> String + Send + Sync + 'static,
+        set: impl Fn(&mut M, &str) + Send + Sync + 'static,
     ) -> Self {
         Self::new(
             name,
             Causality::Parameter,
             Variability::Fixed,
-            Access::String(get, Some(set)),
+            Access::String(Arc::new(get), Some(Arc::new(set))),
         )
     }
 
     /// A continuous Real output computed by the model (`initial="calculated"`, no start value).
-    pub fn real_output(name: impl Into<Cow<'static, str>>, get: fn(&M) -> f64) -> Self {
+    pub fn real_output(
+        name: impl Into<Cow<'static, str>>,
+        get: impl Fn(&M) -> f64 + Send + Sync + 'static,
+    ) -> Self {
         Self::new(
             name,
             Causality::Output,
             Variability::Continuous,
-            Access::Real(get, None),
+            Access::Real(Arc::new(get), None),
         )
     }
 
@@ -169,14 +181,14 @@ impl<M> Variable<M> {
     /// environment may set it before initialization ends (e.g. a plant's initial state).
     pub fn real_output_exact(
         name: impl Into<Cow<'static, str>>,
-        get: fn(&M) -> f64,
-        set: fn(&mut M, f64),
+        get: impl Fn(&M) -> f64 + Send + Sync + 'static,
+        set: impl Fn(&mut M, f64) + Send + Sync + 'static,
     ) -> Self {
         let mut v = Self::new(
             name,
             Causality::Output,
             Variability::Continuous,
-            Access::Real(get, Some(set)),
+            Access::Real(Arc::new(get), Some(Arc::new(set))),
         );
         v.initial = Some(Initial::Exact);
         v
@@ -189,8 +201,8 @@ impl<M> Variable<M> {
     }
 
     /// Set the unit.
-    pub fn unit(mut self, unit: &'static str) -> Self {
-        self.unit = Some(unit);
+    pub fn unit(mut self, unit: impl Into<Cow<'static, str>>) -> Self {
+        self.unit = Some(unit.into());
         self
     }
 

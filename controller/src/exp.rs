@@ -15,7 +15,7 @@
 //!    when `n ≠ 0`), `r = r_hi − n·STEP_LO` is rounded once. `|r| ≤ ln2/128 < 2⁻⁷·⁵`, so that
 //!    rounding (≤ 2⁻⁶¹) is 1/500 ulp of the result.
 //! 2. **Table.** `2^(j/64) = T_HI[j] + T_LO[j]` (two doubles, to about 2⁻¹⁰⁶), 64 entries
-//!    derived in exact decimal arithmetic (`fmu-controller/tools/exp_table.rs`).
+//!    derived in exact decimal arithmetic (`controller/tools/exp_table.rs`).
 //! 3. **Polynomial.** `eʳ − 1 ≈ p = r + r²·P(r)`, `P(r) = C[0] + C[1]·r + … + C[4]·r⁴` with
 //!    `C[0] = 1/2`: the minimax fit of the relative error of `1 + p` on `|r| ≤ ln2/128`
 //!    (2⁻⁷⁰ with the rounded coefficients; degree 3 would give 2⁻⁵⁷·⁹, up to 0.03 ulp, and
@@ -29,10 +29,10 @@
 //! term 0.005, `T_LO·p` left out 0.003, `r` 0.002), so the result is within about 0.51 ulp
 //! of `eˣ`: the correctly rounded value except when `eˣ` lies within that
 //! error of a midpoint between two doubles. The constants and the table come from
-//! `fmu-controller/tools/derive_exp.py` (Python 3, standard library only: Remez exchange in
+//! `controller/tools/derive_exp.py` (Python 3, standard library only: Remez exchange in
 //! exact `decimal` arithmetic); rerun it from the repository root with
-//! `python3 fmu-controller/tools/derive_exp.py --check` (or `--write` to regenerate
-//! `fmu-controller/tools/exp_constants.txt`, which the test `constants_are_the_derivation`
+//! `python3 controller/tools/derive_exp.py --check` (or `--write` to regenerate
+//! `controller/tools/exp_constants.txt`, which the test `constants_are_the_derivation`
 //! compares with the constants here bit for bit, and `exp_table.rs`, which the test
 //! `table_is_two_to_the_j_over_64` checks independently in double-double arithmetic).
 //!
@@ -381,7 +381,7 @@ pub(crate) use avx2::exp4_into;
 mod tests {
     use super::*;
 
-    /// The derivation's output (`fmu-controller/tools/derive_exp.py --write`).
+    /// The derivation's output (`controller/tools/derive_exp.py --write`).
     const DERIVED: &str = include_str!("../tools/exp_constants.txt");
 
     #[test]

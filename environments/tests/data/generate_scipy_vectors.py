@@ -5,7 +5,7 @@ Not run by the test suite (the vectors are committed); run it by hand to regener
 new numpy/scipy:
 
     python3 -m venv /tmp/pyref && /tmp/pyref/bin/pip install numpy scipy
-    /tmp/pyref/bin/python dynamics/tests/data/generate_scipy_vectors.py --check
+    /tmp/pyref/bin/python environments/tests/data/generate_scipy_vectors.py --check
 
 Generated with numpy 2.4.6 / scipy 1.17.1 (scipy-openblas 0.3.31, x86-64 with AVX-512). With that
 stack this replica of the original notebook (c4dynamics 2.6.0 `helicopter` environment, copied

@@ -65,7 +65,7 @@ fn config_env_params_are_the_nominal_parameters() {
 
 /// From rest with row 0's voltages over the first 1 ms: the same 2 internal steps (14
 /// evaluations) as the reference's first call, and the reference solver's result to 1e-15
-/// relative (value from `dynamics/tests/data/rk45_vectors.csv`, first row).
+/// relative (value from `environments/tests/data/rk45_vectors.csv`, first row).
 #[test]
 fn first_call_from_rest_takes_two_internal_steps() {
     let heli = Helicopter::default();

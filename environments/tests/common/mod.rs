@@ -17,7 +17,7 @@ pub fn reference_path(rel: &str) -> PathBuf {
     workspace_root().join("tests/data/reference").join(rel)
 }
 
-/// `dynamics/tests/data/<rel>` (the scipy/numpy vectors of this crate).
+/// `environments/tests/data/<rel>` (the scipy/numpy vectors of this crate).
 pub fn vectors_path(rel: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("tests/data")
