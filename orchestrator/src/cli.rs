@@ -33,6 +33,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use fmi2::import::Fmu;
 use fmi2::model_description::Causality;
 
+use crate::environment::Environment;
 use crate::master::Algorithm;
 use crate::metrics::{self, Metrics, MetricsSpec};
 use crate::observer::{Column, Grid, Observer};
@@ -110,7 +111,8 @@ pub enum Command {
     Info(InfoArgs),
     /// Check an FMU or a system (.ssp/.ssd) and list every problem found.
     Validate(ValidateArgs),
-    /// Run the helicopter system with learning on and off: CSVs, metrics.json, plots and a table.
+    /// Run a system of a plant and a learning controller with learning on and off: CSVs,
+    /// metrics.json, plots and a table.
     Compare(CompareArgs),
     /// Pack a .ssd and its FMUs into a self-contained .ssp archive.
     PackSsp(PackArgs),
@@ -120,8 +122,8 @@ pub enum Command {
     Sweep(SweepArgs),
     /// Join the summaries of the shards of a sweep (--shard K/N) into one, in scenario order.
     Merge(MergeArgs),
-    /// Write a reproducible Monte Carlo scenario table over the controller's five mismatch
-    /// factors (e.g. systems/montecarlo_200.csv).
+    /// Write a reproducible Monte Carlo scenario table over the mismatch factors the system's
+    /// learning controller declares, around the values the system binds.
     Montecarlo(MonteCarloArgs),
 }
 
@@ -218,18 +220,19 @@ pub struct ValidateArgs {
 /// `orchestrator compare`.
 #[derive(Debug, Clone, Args)]
 pub struct CompareArgs {
-    /// The helicopter system (.ssp or .ssd) with a plant and a learning controller.
-    #[arg(default_value = "systems/helicopter.ssd")]
+    /// The system (.ssp or .ssd) with a plant and a learning controller.
     pub system: PathBuf,
     /// Output folder: learning_on.csv, learning_off.csv, metrics.json and the PNG plots.
     #[arg(long, value_name = "DIR", default_value = "results")]
     pub out: PathBuf,
-    /// Name of the plant component.
-    #[arg(long, default_value = "plant")]
-    pub plant: String,
-    /// Name of the controller component (its `learning` parameter is switched).
-    #[arg(long, default_value = "controller")]
-    pub controller: String,
+    /// Name of the plant component [default: the one whose outputs feed the controller's
+    /// position inputs].
+    #[arg(long)]
+    pub plant: Option<String>,
+    /// Name of the controller component, whose `learning` parameter is switched [default: the
+    /// one with outputs J_hat, phi, residual_norm].
+    #[arg(long)]
+    pub controller: Option<String>,
     /// Skip the PNG plots.
     #[arg(long)]
     pub no_plots: bool,
@@ -243,14 +246,9 @@ pub struct CompareArgs {
 pub struct PackArgs {
     /// The .ssd to pack (component sources relative to it).
     pub ssd: PathBuf,
-    /// The .ssp to write.
-    #[arg(
-        long,
-        short = 'o',
-        value_name = "FILE",
-        default_value = "target/ssp/helicopter.ssp"
-    )]
-    pub out: PathBuf,
+    /// The .ssp to write [default: target/ssp/<the .ssd's file stem>.ssp].
+    #[arg(long, short = 'o', value_name = "FILE")]
+    pub out: Option<PathBuf>,
     /// Use this FMU instead of a component source with the same file name (repeatable).
     #[arg(long = "fmu", value_name = "FILE")]
     pub fmus: Vec<PathBuf>,
@@ -281,12 +279,13 @@ pub struct SweepArgs {
     /// ≡ K−1 mod N) and write DIR/summary.shard-K-of-N.csv; join the shards with `merge`.
     #[arg(long, value_name = "K/N")]
     pub shard: Option<String>,
-    /// Name of the plant component (for the metrics).
-    #[arg(long, default_value = "plant")]
-    pub plant: String,
-    /// Name of the controller component (for the metrics).
-    #[arg(long, default_value = "controller")]
-    pub controller: String,
+    /// Name of the plant component, for the metrics [default: discovered, as for compare].
+    #[arg(long)]
+    pub plant: Option<String>,
+    /// Name of the controller component, for the metrics [default: discovered, as for
+    /// compare].
+    #[arg(long)]
+    pub controller: Option<String>,
     /// Experiment settings and overrides (--param applies to every scenario; the table's
     /// values win).
     #[command(flatten)]
@@ -311,21 +310,25 @@ pub struct MergeArgs {
 /// `orchestrator montecarlo`.
 #[derive(Debug, Clone, Args)]
 pub struct MonteCarloArgs {
+    /// The system (.ssp or .ssd): its learning controller's `mismatch.*` parameters are the
+    /// factors, the values it binds (else the FMU's start values) their nominal values.
+    pub system: PathBuf,
     /// Number of scenarios.
     #[arg(long, default_value_t = 200)]
     pub n: usize,
     /// Seed of the random generator (ChaCha8): the same seed gives the same table.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Each factor is its value in the original scenario × U(1 − spread, 1 + spread).
+    /// Each factor is its nominal value × U(1 − spread, 1 + spread).
     #[arg(long, default_value_t = 0.5)]
     pub spread: f64,
     /// The controller's `learning` in every scenario.
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set, value_name = "BOOL")]
     pub learning: bool,
-    /// Name of the controller component.
-    #[arg(long, default_value = "controller")]
-    pub controller: String,
+    /// Name of the controller component [default: the one with outputs J_hat, phi,
+    /// residual_norm].
+    #[arg(long)]
+    pub controller: Option<String>,
     /// Where to write the table [default: standard output].
     #[arg(long, short = 'o', value_name = "FILE")]
     pub out: Option<PathBuf>,
@@ -430,7 +433,8 @@ fn execute_command(cli: &Cli) -> Result<()> {
         }
         Command::Compare(a) => compare(a).map(|_| ()),
         Command::PackSsp(a) => {
-            let r = ssp::pack_ssp(&a.ssd, &a.fmus, &a.out)?;
+            let out = a.out.clone().unwrap_or_else(|| default_ssp_path(&a.ssd));
+            let r = ssp::pack_ssp(&a.ssd, &a.fmus, &out)?;
             say!("wrote {}", r.output.display())?;
             for (c, f, e) in &r.fmus {
                 say!("  {c}: {} → {e}", f.display())?;
@@ -441,6 +445,29 @@ fn execute_command(cli: &Cli) -> Result<()> {
         Command::Merge(a) => merge(a).map(|_| ()),
         Command::Montecarlo(a) => montecarlo(a),
     }
+}
+
+/// `target/ssp/<stem>.ssp` for the system file `ssd`, where `pack-ssp` writes by default.
+pub fn default_ssp_path(ssd: &Path) -> PathBuf {
+    let stem = ssd
+        .file_stem()
+        .map_or_else(|| "system".into(), |s| s.to_string_lossy().into_owned());
+    PathBuf::from("target/ssp").join(format!("{stem}.ssp"))
+}
+
+/// The loop's shape of `system`, a usage error when it has none.
+fn environment(
+    system: &LoadedSystem,
+    plant: Option<&str>,
+    controller: Option<&str>,
+) -> Result<Environment> {
+    Environment::of_system(system, plant, controller).map_err(|e| {
+        UsageError(format!(
+            "{}: {e} (use --plant/--controller to name the components)",
+            system.path.display()
+        ))
+        .into()
+    })
 }
 
 fn parse_params(args: &[String]) -> Result<Vec<ParamOverride>> {
@@ -964,21 +991,7 @@ pub fn compare(a: &CompareArgs) -> Result<CompareReport> {
     let started = Instant::now();
     let user = parse_params(&a.experiment.params)?;
     let scenario = LoadedSystem::load(&a.system)?;
-    for name in [&a.plant, &a.controller] {
-        if scenario.component(name).is_none() {
-            return Err(UsageError(format!(
-                "{} has no component {name:?} (components: {}); use --plant/--controller",
-                a.system.display(),
-                scenario
-                    .components
-                    .iter()
-                    .map(|c| c.name.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            ))
-            .into());
-        }
-    }
+    let env = environment(&scenario, a.plant.as_deref(), a.controller.as_deref())?;
     let exp = scenario.run_settings(&settings(&a.experiment))?;
     let every = output_every(a.experiment.output_interval, exp.step)?;
     std::fs::create_dir_all(&a.out)
@@ -986,12 +999,12 @@ pub fn compare(a: &CompareArgs) -> Result<CompareReport> {
     // The two runs are independent: run them on two threads (each builds its own instances).
     let one_run = |label: &'static str, on: bool| -> Result<(CompareRun, PathBuf)> {
         let mut overrides = vec![ParamOverride {
-            given: format!("{}.learning={on}", a.controller),
-            name: format!("{}.learning", a.controller),
+            given: format!("{}.learning={on}", env.controller),
+            name: format!("{}.learning", env.controller),
             value: on.to_string(),
         }];
         overrides.extend(user.iter().cloned());
-        let spec = MetricsSpec::for_scenario(&scenario, &overrides, &a.plant, &a.controller);
+        let spec = MetricsSpec::for_scenario(&scenario, &overrides, &env);
         let mut master =
             scenario.build(a.experiment.algorithm.into(), &overrides, debug_logging())?;
         master.set_stop_flag(process::stop_flag());
@@ -1039,19 +1052,19 @@ pub fn compare(a: &CompareArgs) -> Result<CompareReport> {
     )?;
     files.push(metrics_path);
     if !a.no_plots {
-        let centres = network_file(&scenario, &user, &a.controller).and_then(|p| {
-            match plots::read_network(&p) {
-                Ok(n) => Some(n),
-                Err(e) => {
-                    log::warn!("RBF centres not plotted: {e}");
-                    None
-                }
-            }
-        });
+        let centres =
+            network_file(&scenario, &user, &env.controller).and_then(
+                |p| match plots::read_network(&p) {
+                    Ok(n) => Some(n),
+                    Err(e) => {
+                        log::warn!("RBF centres not plotted: {e}");
+                        None
+                    }
+                },
+            );
         files.extend(plots::compare_plots(
             &a.out,
-            &a.plant,
-            &a.controller,
+            &env,
             &runs[0].series,
             &runs[1].series,
             centres.as_ref(),
@@ -1173,6 +1186,8 @@ pub fn sweep(a: &SweepArgs) -> Result<SweepReport> {
         ))
         .into());
     }
+    let env = environment(&scenario, a.plant.as_deref(), a.controller.as_deref())?;
+    let metric_columns = metrics::column_names(&env);
     let opts = SweepOptions {
         algorithm: a.experiment.algorithm.into(),
         experiment: exp,
@@ -1180,8 +1195,7 @@ pub fn sweep(a: &SweepArgs) -> Result<SweepReport> {
         jobs,
         shard,
         keep_results: a.keep_results.then(|| (a.out.clone(), every)),
-        plant: a.plant.clone(),
-        controller: a.controller.clone(),
+        env,
         debug_logging: debug_logging(),
         progress: progress_enabled(),
         stop: process::stop_flag(),
@@ -1206,7 +1220,8 @@ pub fn sweep(a: &SweepArgs) -> Result<SweepReport> {
     let outcomes = sweep::run_sweep(&scenario, &table, &opts)?;
     let run_time = run_started.elapsed();
     if opts.stop.is_requested() {
-        let partial = sweep::write_incomplete_summary(&summary, &table.columns, &outcomes)?;
+        let partial =
+            sweep::write_incomplete_summary(&summary, &table.columns, &metric_columns, &outcomes)?;
         let signal = process::stop_signal().unwrap_or(Interrupted {
             signal: libc::SIGINT,
         });
@@ -1217,7 +1232,7 @@ pub fn sweep(a: &SweepArgs) -> Result<SweepReport> {
             partial.display()
         )));
     }
-    sweep::write_summary(&summary, &table.columns, &outcomes)?;
+    sweep::write_summary(&summary, &table.columns, &metric_columns, &outcomes)?;
     let failed = outcomes.iter().filter(|o| o.result.is_err()).count();
     say!(
         "{}: {} scenario(s){} in {:.2} s ({:.2} runs/s on {} worker(s)): {} ok, {failed} failed \
@@ -1270,12 +1285,20 @@ pub fn merge(a: &MergeArgs) -> Result<sweep::MergeReport> {
 
 /// `orchestrator montecarlo`.
 pub fn montecarlo(a: &MonteCarloArgs) -> Result<()> {
+    let system = LoadedSystem::load(&a.system)?;
+    let controller = match &a.controller {
+        Some(c) => c.clone(),
+        None => environment(&system, None, None)?.controller,
+    };
+    let factors = sweep::mismatch_factors(&system, &controller)?;
     let text = sweep::montecarlo_table(&sweep::MonteCarlo {
         n: a.n,
         seed: a.seed,
         spread: a.spread,
         learning: a.learning,
-        controller: a.controller.clone(),
+        controller,
+        factors,
+        system: a.system.display().to_string(),
     })?;
     match &a.out {
         Some(path) => {

@@ -15,8 +15,9 @@
 //! | [`process`] | the `orchestrator` process: SIGINT/SIGTERM, an FMU calling `exit()`, its temporary folders |
 //! | [`ssp`] | SSP 1.0 systems: read a `.ssp`/`.ssd`, [`pack_ssp`](ssp::pack_ssp) |
 //! | [`system`] | from a file (`.ssp`, `.ssd`, `.fmu`) to a [`Master`](master::Master): FMUs opened, bindings and `--param` overrides applied, experiment settled |
-//! | [`metrics`] | docs/design.md §6 metrics from full-resolution results |
-//! | [`plots`] | PNG plots of a learning on/off comparison |
+//! | [`environment`] | the shape of a plant under a learning controller, discovered from the model descriptions: components, positions, states, actuator inputs, units |
+//! | [`metrics`] | docs/design.md §6 metrics from full-resolution results, named after the discovered positions and inputs |
+//! | [`plots`] | PNG plots of a learning on/off comparison, panels per position and input |
 //! | [`sweep`] | many scenarios from a CSV table, in parallel (rayon; one instance set per worker, reset between scenarios), one metrics row each; shards for cluster job arrays and their merge; the Monte Carlo table generator |
 //! | [`cli`] | the subcommands `run`, `info`, `validate`, `compare`, `pack-ssp`, `sweep`, `merge`, `montecarlo` |
 //!
@@ -28,17 +29,23 @@
 //! use orchestrator::master::Algorithm;
 //! use orchestrator::results::{CsvWriter, TimeSeries};
 //! use orchestrator::system::{ExperimentSettings, ParamOverride, LoadedSystem};
+//! use orchestrator::environment::Environment;
 //! use orchestrator::metrics::{self, MetricsSpec};
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! // For example the helicopter system of this repository.
 //! let scenario = LoadedSystem::load("systems/helicopter.ssd".as_ref())?;
+//! let env = Environment::of_system(&scenario, None, None)?; // plant, controller, positions
 //! let experiment = scenario.run_settings(&ExperimentSettings::default())?; // 25 s, h = 1 ms
 //! let off = ParamOverride::parse("controller.learning=false")?;
-//! let mut master = scenario.build(Algorithm::GaussSeidel, &[off], false)?;
+//! let mut master = scenario.build(Algorithm::GaussSeidel, std::slice::from_ref(&off), false)?;
 //! let mut csv = CsvWriter::create("results/learning_off.csv".as_ref(), 10)?; // every 10 ms
 //! let mut series = TimeSeries::new(); // every step, for the metrics
 //! master.run(&experiment, &mut [&mut csv, &mut series])?;
-//! let m = metrics::compute(&series, &MetricsSpec::default())?;
-//! println!("RMS pitch error {:.3}°", m.rms_err_theta_deg);
+//! let spec = MetricsSpec::for_scenario(&scenario, &[off], &env);
+//! let m = metrics::compute(&series, &spec)?;
+//! for (key, value) in m.rows() {
+//!     println!("{key} {value:.3}");
+//! }
 //! # Ok(()) }
 //! ```
 //!
@@ -54,6 +61,7 @@
 #![warn(missing_docs)]
 
 pub mod cli;
+pub mod environment;
 pub mod fmu_slave;
 pub mod master;
 pub mod metrics;

@@ -1,6 +1,7 @@
 //! PNG plots of a learning-on versus learning-off comparison, in the spirit of the original
-//! notebook: states against the reference, voltages, critic signals, and the trajectory against
-//! the RBF centres.
+//! notebook: states against the reference, actuator inputs, critic signals, and the trajectory
+//! against the RBF centres. The panels follow the discovered [`Environment`]: one column per
+//! position coordinate, one row per input, angles in degrees.
 //!
 //! Drawn with plotters' bitmap backend; text uses the DejaVu Sans font embedded in the binary
 //! (crate `dejavu`, through plotters' `ab_glyph` feature), so no system font or fontconfig is
@@ -14,6 +15,7 @@ use plotters::prelude::*;
 use plotters::style::FontStyle;
 use serde::Deserialize;
 
+use crate::environment::{Environment, Signal};
 use crate::results::TimeSeries;
 
 /// A plot could not be drawn.
@@ -26,13 +28,13 @@ pub struct PlotError {
     pub message: String,
 }
 
-/// The centres of the two RBF layers (rows are points [θ, ψ, θ̇, ψ̇]).
+/// The centres of the two RBF layers (rows are points [positions…, velocities…], 2n values).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 pub struct Network {
-    /// Critic centres, Nc × 4.
-    pub critic_centers: Vec<[f64; 4]>,
-    /// Actor centres, Na × 4.
-    pub actor_centers: Vec<[f64; 4]>,
+    /// Critic centres, Nc × 2n.
+    pub critic_centers: Vec<Vec<f64>>,
+    /// Actor centres, Na × 2n.
+    pub actor_centers: Vec<Vec<f64>>,
 }
 
 /// Read a network JSON file (the controller's `network_file` format).
@@ -240,88 +242,130 @@ fn dashed(label: &str, color: RGBColor, points: Vec<(f64, f64)>) -> Line {
     }
 }
 
-/// Draw the comparison plots into `dir` and return the files written: `states.png`,
-/// `voltages.png`, `critic.png`, and `rbf_centres.png` (with the centres if `network` is given).
+/// A panel grid of `rows` × `cols` panels of about 750 × `row_height` pixels each.
+fn canvas(path: &Path, rows: usize, cols: usize, row_height: u32) -> BitMapBackend<'_> {
+    let width = (750 * cols.max(1) as u32).max(1500);
+    BitMapBackend::new(path, (width, row_height * rows.max(1) as u32))
+}
+
+/// The panels drawn for one position coordinate: its state against the reference, its
+/// tracking error and, if the plant outputs it, its velocity.
+fn position_panels(
+    env: &Environment,
+    pos: &Signal,
+    off: &TimeSeries,
+    on: &TimeSeries,
+) -> Vec<(String, String, Vec<Line>)> {
+    let x = env.plant_column(&pos.name);
+    let r = env.controller_column(&format!("{}_d", pos.name));
+    let scale = pos.scale();
+    let unit = pos
+        .reported_unit()
+        .map_or(String::new(), |u| format!("[{u}]"));
+    let error = |ts: &TimeSeries| -> Vec<(f64, f64)> {
+        ts.times
+            .iter()
+            .zip(column(ts, &x).iter().zip(column(ts, &r)))
+            .map(|(&t, (x, r))| (t, (x - r) * scale))
+            .collect()
+    };
+    let mut panels = vec![
+        (
+            format!("{}: state vs reference", pos.name),
+            unit.clone(),
+            vec![
+                dashed("reference", REF, series(on, &r, scale)),
+                line("learning off", OFF, series(off, &x, scale)),
+                line("learning on", ON, series(on, &x, scale)),
+            ],
+        ),
+        (
+            format!("{}: tracking error", pos.name),
+            unit,
+            vec![
+                line("learning off", OFF, error(off)),
+                line("learning on", ON, error(on)),
+            ],
+        ),
+    ];
+    if let Some(v) = velocity(env, pos) {
+        let col = env.plant_column(&v.name);
+        panels.push((
+            format!("{}: velocity", v.name),
+            v.reported_unit()
+                .map_or(String::new(), |u| format!("[{u}]")),
+            vec![
+                line("learning off", OFF, series(off, &col, v.scale())),
+                line("learning on", ON, series(on, &col, v.scale())),
+            ],
+        ));
+    }
+    panels
+}
+
+/// The plant's velocity state `d<pos>`, if it has one.
+fn velocity<'a>(env: &'a Environment, pos: &Signal) -> Option<&'a Signal> {
+    let name = format!("d{}", pos.name);
+    env.states.iter().find(|s| s.name == name)
+}
+
+/// Draw the comparison plots of `env` into `dir` and return the files written: `states.png`
+/// (per position: state vs reference, tracking error, velocity), `inputs.png` (one panel per
+/// actuator input), `critic.png`, and `rbf_centres.png` (the trajectory in the position plane of
+/// the first two positions and in their velocity plane, or in the phase plane of a single
+/// position; with the centres if `network` is given and has 2n columns).
 pub fn compare_plots(
     dir: &Path,
-    plant: &str,
-    controller: &str,
+    env: &Environment,
     off: &TimeSeries,
     on: &TimeSeries,
     network: Option<&Network>,
 ) -> Result<Vec<PathBuf>, PlotError> {
     register_font();
-    let deg = 180.0 / std::f64::consts::PI;
-    let p = |v: &str| format!("{plant}.{v}");
-    let c = |v: &str| format!("{controller}.{v}");
+    let c = |v: &str| env.controller_column(v);
     let mut files = Vec::new();
 
-    // States against the reference, and the tracking errors.
+    // States against the reference, the tracking errors and the velocities: one column per
+    // position.
     let path = dir.join("states.png");
     {
-        let root = BitMapBackend::new(&path, (1500, 1000)).into_drawing_area();
+        let columns: Vec<Vec<(String, String, Vec<Line>)>> = env
+            .positions
+            .iter()
+            .map(|p| position_panels(env, p, off, on))
+            .collect();
+        let n_rows = columns.iter().map(Vec::len).max().unwrap_or(1);
+        let root = canvas(&path, n_rows, columns.len(), 500).into_drawing_area();
         root.fill(&WHITE).map_err(err(&path))?;
-        let areas = root.split_evenly((2, 2));
-        for (i, (axis, name)) in [("theta", "pitch θ"), ("psi", "yaw ψ")].iter().enumerate() {
-            let reference = if *axis == "theta" { "theta_d" } else { "psi_d" };
-            panel(
-                &areas[i],
-                &format!("{name}: state vs reference"),
-                "t [s]",
-                "[deg]",
-                vec![
-                    dashed("reference", REF, series(on, &c(reference), deg)),
-                    line("learning off", OFF, series(off, &p(axis), deg)),
-                    line("learning on", ON, series(on, &p(axis), deg)),
-                ],
-                false,
-                &path,
-            )?;
-            let error = |ts: &TimeSeries| -> Vec<(f64, f64)> {
-                ts.times
-                    .iter()
-                    .zip(column(ts, &p(axis)).iter().zip(column(ts, &c(reference))))
-                    .map(|(&t, (x, r))| (t, (x - r) * deg))
-                    .collect()
-            };
-            panel(
-                &areas[2 + i],
-                &format!("{name}: tracking error"),
-                "t [s]",
-                "[deg]",
-                vec![
-                    line("learning off", OFF, error(off)),
-                    line("learning on", ON, error(on)),
-                ],
-                false,
-                &path,
-            )?;
+        let areas = root.split_evenly((n_rows, columns.len()));
+        for (j, panels) in columns.into_iter().enumerate() {
+            for (i, (title, unit, lines)) in panels.into_iter().enumerate() {
+                let area = &areas[i * env.positions.len() + j];
+                panel(area, &title, "t [s]", &unit, lines, false, &path)?;
+            }
         }
         root.present().map_err(err(&path))?;
     }
     files.push(path);
 
-    // Voltages.
-    let path = dir.join("voltages.png");
+    // Actuator inputs, one row each.
+    let path = dir.join("inputs.png");
     {
-        let root = BitMapBackend::new(&path, (1500, 800)).into_drawing_area();
+        let root = canvas(&path, env.inputs.len(), 1, 400).into_drawing_area();
         root.fill(&WHITE).map_err(err(&path))?;
-        let areas = root.split_evenly((2, 1));
-        for (i, (v, name)) in [
-            ("Vp", "pitch motor voltage Vp"),
-            ("Vy", "yaw motor voltage Vy"),
-        ]
-        .iter()
-        .enumerate()
-        {
+        let areas = root.split_evenly((env.inputs.len(), 1));
+        for (u, area) in env.inputs.iter().zip(&areas) {
+            let unit = u
+                .reported_unit()
+                .map_or(String::new(), |x| format!("[{x}]"));
             panel(
-                &areas[i],
-                name,
+                area,
+                &format!("input {}", u.name),
                 "t [s]",
-                "[V]",
+                &unit,
                 vec![
-                    line("learning off", OFF, series(off, &c(v), 1.0)),
-                    line("learning on", ON, series(on, &c(v), 1.0)),
+                    line("learning off", OFF, series(off, &c(&u.name), 1.0)),
+                    line("learning on", ON, series(on, &c(&u.name), 1.0)),
                 ],
                 false,
                 &path,
@@ -330,7 +374,6 @@ pub fn compare_plots(
         root.present().map_err(err(&path))?;
     }
     files.push(path);
-
     // Critic signals.
     let path = dir.join("critic.png");
     {
@@ -370,41 +413,56 @@ pub fn compare_plots(
     }
     files.push(path);
 
-    // Trajectory against the RBF centres.
+    // Trajectory against the RBF centres, whose rows are [positions…, velocities…].
     let path = dir.join("rbf_centres.png");
     {
-        let root = BitMapBackend::new(&path, (1500, 720)).into_drawing_area();
+        let n = env.positions.len();
+        let network = network.filter(|net| {
+            let fits = net
+                .critic_centers
+                .iter()
+                .chain(&net.actor_centers)
+                .all(|c| c.len() == 2 * n);
+            if !fits {
+                log::warn!("RBF centres not plotted: their rows do not have 2·{n} values");
+            }
+            fits
+        });
+        // (centre column, signal, is a position) per axis.
+        type Axis<'a> = (usize, &'a Signal, bool);
+        let mut planes: Vec<(Axis, Axis, &str)> = Vec::new();
+        let p = &env.positions;
+        if n >= 2 {
+            planes.push(((0, &p[0], true), (1, &p[1], true), "position plane"));
+            if let (Some(v0), Some(v1)) = (velocity(env, &p[0]), velocity(env, &p[1])) {
+                planes.push(((n, v0, false), (n + 1, v1, false), "velocity plane"));
+            }
+        } else if let Some(v0) = velocity(env, &p[0]) {
+            planes.push(((0, &p[0], true), (n, v0, false), "phase plane"));
+        }
+        let root = canvas(&path, 1, planes.len(), 720).into_drawing_area();
         root.fill(&WHITE).map_err(err(&path))?;
-        let areas = root.split_evenly((1, 2));
-        let planes = [
-            (
-                (0, "theta", "θ [deg]"),
-                (1, "psi", "ψ [deg]"),
-                "position plane",
-            ),
-            (
-                (2, "dtheta", "θ̇ [deg/s]"),
-                (3, "dpsi", "ψ̇ [deg/s]"),
-                "velocity plane",
-            ),
-        ];
-        for (i, ((xi, xv, xl), (yi, yv, yl), name)) in planes.iter().enumerate() {
+        let areas = root.split_evenly((1, planes.len().max(1)));
+        for (i, ((xi, xs, x_is_pos), (yi, ys, y_is_pos), name)) in planes.iter().enumerate() {
+            let (xv, yv) = (xs.name.as_str(), ys.name.as_str());
+            let (xl, yl) = (xs.axis_label(), ys.axis_label());
+            let (x_scale, y_scale) = (xs.scale(), ys.scale());
             let traj = |ts: &TimeSeries| -> Vec<(f64, f64)> {
                 thin(
-                    column(ts, &p(xv))
+                    column(ts, &env.plant_column(xv))
                         .into_iter()
-                        .zip(column(ts, &p(yv)))
-                        .map(|(x, y)| (x * deg, y * deg))
+                        .zip(column(ts, &env.plant_column(yv)))
+                        .map(|(x, y)| (x * x_scale, y * y_scale))
                         .collect(),
                 )
             };
             let (t_off, t_on) = (traj(off), traj(on));
-            let cent = |pick: fn(&Network) -> &Vec<[f64; 4]>| -> Vec<(f64, f64)> {
+            let cent = |pick: fn(&Network) -> &Vec<Vec<f64>>| -> Vec<(f64, f64)> {
                 network
                     .map(|n| {
                         pick(n)
                             .iter()
-                            .map(|c| (c[*xi] * deg, c[*yi] * deg))
+                            .map(|c| (c[*xi] * x_scale, c[*yi] * y_scale))
                             .collect()
                     })
                     .unwrap_or_default()
@@ -415,12 +473,12 @@ pub fn compare_plots(
                 line("learning off", OFF, t_off),
                 line("learning on", ON, t_on),
             ];
-            if *xi == 0 {
+            if *x_is_pos && *y_is_pos {
                 let reference: Vec<(f64, f64)> = thin(
-                    column(on, &c("theta_d"))
+                    column(on, &c(&format!("{xv}_d")))
                         .into_iter()
-                        .zip(column(on, &c("psi_d")))
-                        .map(|(x, y)| (x * deg, y * deg))
+                        .zip(column(on, &c(&format!("{yv}_d"))))
+                        .map(|(x, y)| (x * x_scale, y * y_scale))
                         .collect(),
                 );
                 lines.insert(0, dashed("reference", REF, reference));
@@ -451,8 +509,8 @@ pub fn compare_plots(
                 .map_err(err(&path))?;
             chart
                 .configure_mesh()
-                .x_desc(*xl)
-                .y_desc(*yl)
+                .x_desc(xl.as_str())
+                .y_desc(yl.as_str())
                 .label_style(("sans-serif", 15))
                 .axis_desc_style(("sans-serif", 16))
                 .light_line_style(RGBColor(235, 235, 235))

@@ -11,7 +11,7 @@
 //! error during the run) is reported with its error and does not stop the others.
 //!
 //! [`write_summary`] writes one row per scenario, in scenario order:
-//! `index,name,status,error,<the table's parameter columns>,<Metrics::COLUMNS>,wall_s`, where
+//! `index,name,status,error,<the table's parameter columns>,<the metric columns>,wall_s`, where
 //! `index` is the scenario's 0-based position in the table, `status` is `ok` or `failed`,
 //! `error` is empty when ok, the parameter cells are as given, the metrics are empty for a
 //! failed scenario, and `wall_s` (the only timing column) is the scenario's wall time.
@@ -21,8 +21,8 @@
 //! order, checking that they have the same columns and that every index appears exactly once.
 //! The merged file equals the unsharded summary byte for byte except the `wall_s` column.
 //!
-//! [`montecarlo_table`] writes a reproducible Monte Carlo table over the controller's five
-//! mismatch factors (`systems/montecarlo_200.csv`).
+//! [`montecarlo_table`] writes a reproducible Monte Carlo table over the mismatch factors the
+//! controller declares ([`mismatch_factors`]), around the values the system binds.
 
 use std::collections::HashMap;
 use std::fmt;
@@ -35,6 +35,7 @@ use std::time::{Duration, Instant};
 
 use fmi2::model_description::BaseType;
 
+use crate::environment::Environment;
 use crate::master::{Algorithm, Master, RunSettings};
 use crate::metrics::{self, Metrics, MetricsSpec};
 use crate::observer::Observer;
@@ -306,10 +307,8 @@ pub struct SweepOptions {
     pub shard: Option<Shard>,
     /// Write each scenario's results to `<folder>/<name>.csv`, a row every so many steps.
     pub keep_results: Option<(PathBuf, u64)>,
-    /// Plant component (for the metrics).
-    pub plant: String,
-    /// Controller component (for the metrics).
-    pub controller: String,
+    /// The loop's shape, for the metrics ([`Environment::of_system`]).
+    pub env: Environment,
     /// Ask the FMUs to log everything.
     pub debug_logging: bool,
     /// Draw a progress bar on stderr.
@@ -443,7 +442,7 @@ fn run_one(
     }
     m.run(&opts.experiment, &mut observers)
         .map_err(|e| e.to_string())?;
-    let spec = MetricsSpec::for_scenario(scenario, &overrides, &opts.plant, &opts.controller);
+    let spec = MetricsSpec::for_scenario(scenario, &overrides, &opts.env);
     metrics::compute(&series, &spec).map_err(|e| e.to_string())
 }
 
@@ -492,18 +491,14 @@ pub fn run_sweep(
     if opts.jobs == 0 {
         return Err(SweepError::Settings("--jobs must be at least 1".into()));
     }
-    for (role, name) in [("plant", &opts.plant), ("controller", &opts.controller)] {
+    for (role, name) in [
+        ("plant", &opts.env.plant),
+        ("controller", &opts.env.controller),
+    ] {
         if scenario.component(name).is_none() {
             return Err(SweepError::Settings(format!(
-                "{} has no {role} component {name:?} (components: {}); the metrics need it \
-                 (use --plant/--controller)",
+                "{} has no {role} component {name:?}; the metrics need it",
                 scenario.path.display(),
-                scenario
-                    .components
-                    .iter()
-                    .map(|c| c.name.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", ")
             )));
         }
     }
@@ -602,13 +597,14 @@ pub fn run_sweep(
     Ok(outcomes)
 }
 
-/// The summary header for a table with these parameter `columns`.
-pub fn summary_header(columns: &[String]) -> Vec<String> {
+/// The summary header for a table with these parameter `columns` and these metric columns
+/// ([`metrics::column_names`]).
+pub fn summary_header(columns: &[String], metric_columns: &[String]) -> Vec<String> {
     LEADING_COLUMNS
         .iter()
         .map(|s| (*s).to_owned())
         .chain(columns.iter().cloned())
-        .chain(Metrics::COLUMNS.iter().map(|s| (*s).to_owned()))
+        .chain(metric_columns.iter().cloned())
         .chain([TIMING_COLUMN.to_owned()])
         .collect()
 }
@@ -619,8 +615,9 @@ fn number(x: f64) -> String {
     String::from_utf8(b).expect("ASCII")
 }
 
-/// The summary row of an outcome (see the module documentation).
-pub fn summary_record(o: &Outcome) -> Vec<String> {
+/// The summary row of an outcome (see the module documentation), with `metric_columns`
+/// empty cells for a failed scenario.
+pub fn summary_record(o: &Outcome, metric_columns: usize) -> Vec<String> {
     let mut r = vec![o.index.to_string(), o.name.clone()];
     match &o.result {
         Ok(_) => r.extend(["ok".to_owned(), String::new()]),
@@ -635,21 +632,22 @@ pub fn summary_record(o: &Outcome) -> Vec<String> {
                 number(v)
             }
         })),
-        Err(_) => r.extend(Metrics::COLUMNS.iter().map(|_| String::new())),
+        Err(_) => r.extend((0..metric_columns).map(|_| String::new())),
     }
     r.push(format!("{:.6}", o.wall_time.as_secs_f64()));
     r
 }
 
 /// Write the summary of `outcomes` (in their order) for a table with these parameter
-/// `columns` to `path`, creating its folder (see [`crate::output`]: never through a symbolic
-/// link).
+/// `columns` and these `metric_columns` ([`metrics::column_names`]) to `path`, creating its
+/// folder (see [`crate::output`]: never through a symbolic link).
 pub fn write_summary(
     path: &Path,
     columns: &[String],
+    metric_columns: &[String],
     outcomes: &[Outcome],
 ) -> Result<(), SweepError> {
-    write_summary_file(path, columns, outcomes, true).map(|_| ())
+    write_summary_file(path, columns, metric_columns, outcomes, true).map(|_| ())
 }
 
 /// [`write_summary`] for a sweep that did not run every scenario: left as `path.partial`
@@ -657,22 +655,24 @@ pub fn write_summary(
 pub fn write_incomplete_summary(
     path: &Path,
     columns: &[String],
+    metric_columns: &[String],
     outcomes: &[Outcome],
 ) -> Result<PathBuf, SweepError> {
-    write_summary_file(path, columns, outcomes, false)
+    write_summary_file(path, columns, metric_columns, outcomes, false)
 }
 
 fn write_summary_file(
     path: &Path,
     columns: &[String],
+    metric_columns: &[String],
     outcomes: &[Outcome],
     complete: bool,
 ) -> Result<PathBuf, SweepError> {
     let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(summary_header(columns))
+    w.write_record(summary_header(columns, metric_columns))
         .map_err(|e| csv_io(path, e))?;
     for o in outcomes {
-        w.write_record(summary_record(o))
+        w.write_record(summary_record(o, metric_columns.len()))
             .map_err(|e| csv_io(path, e))?;
     }
     let bytes = w.into_inner().map_err(|e| SweepError::Io {
@@ -848,15 +848,44 @@ pub fn merge(
     })
 }
 
-/// The mismatch factors of the original scenario (`systems/helicopter.ssd`, docs/design.md §8): the
-/// controller's model of the plant has M × 1.2, Jp × 0.1, Jy × 0.2, Kpy × 1.35, Kyy × 0.4.
-pub const NOMINAL_MISMATCH: [(&str, f64); 5] = [
-    ("mismatch.M", 1.2),
-    ("mismatch.Jp", 0.1),
-    ("mismatch.Jy", 0.2),
-    ("mismatch.Kpy", 1.35),
-    ("mismatch.Kyy", 0.4),
-];
+/// The prefix of the controller's mismatch factors (docs/design.md §11: `mismatch.<p>`).
+pub const MISMATCH_PREFIX: &str = "mismatch.";
+
+/// The mismatch factors `controller` declares (its Real parameters `mismatch.*`, in declaration
+/// order) with their nominal values in `system`: the system file's binding, else the FMU's start
+/// value.
+pub fn mismatch_factors(
+    system: &LoadedSystem,
+    controller: &str,
+) -> Result<Vec<(String, f64)>, SweepError> {
+    let c = system.component(controller).ok_or_else(|| {
+        SweepError::Settings(format!(
+            "{} has no component {controller:?}",
+            system.path.display()
+        ))
+    })?;
+    let factors: Vec<(String, f64)> = c
+        .info
+        .variables
+        .iter()
+        .filter(|v| {
+            v.name.starts_with(MISMATCH_PREFIX)
+                && v.base_type == BaseType::Real
+                && v.causality == fmi2::model_description::Causality::Parameter
+        })
+        .filter_map(|v| match system.effective_value(&[], controller, &v.name) {
+            Some(Value::Real(x)) => Some((v.name.clone(), x)),
+            _ => None,
+        })
+        .collect();
+    if factors.is_empty() {
+        return Err(SweepError::Settings(format!(
+            "component {controller:?} of {} declares no Real parameter {MISMATCH_PREFIX}*",
+            system.path.display()
+        )));
+    }
+    Ok(factors)
+}
 
 /// Settings of [`montecarlo_table`].
 #[derive(Debug, Clone, PartialEq)]
@@ -871,25 +900,28 @@ pub struct MonteCarlo {
     pub learning: bool,
     /// The controller component.
     pub controller: String,
+    /// The factors `(variable, nominal)` in draw order ([`mismatch_factors`]).
+    pub factors: Vec<(String, f64)>,
+    /// The system file as given on the command line (quoted in the table's comment).
+    pub system: String,
 }
 
-impl Default for MonteCarlo {
-    fn default() -> Self {
-        MonteCarlo {
-            n: 200,
-            seed: 1,
-            spread: 0.5,
-            learning: true,
-            controller: "controller".into(),
-        }
-    }
+/// `five` for 5: the count in words up to twelve, else in digits.
+fn count_in_words(n: usize) -> String {
+    const WORDS: [&str; 13] = [
+        "zero", "one", "two", "three", "four", "five", "six", "seven", "eight", "nine", "ten",
+        "eleven", "twelve",
+    ];
+    WORDS
+        .get(n)
+        .map_or_else(|| n.to_string(), |w| (*w).to_owned())
 }
 
-/// A Monte Carlo scenario table over the five mismatch factors: scenario `mc<i>` (zero-padded)
-/// draws, in the order of [`NOMINAL_MISMATCH`], five numbers u from a ChaCha8 generator seeded
-/// with `seed` (uniform in [0, 1), `rand` 0.9) and sets factor = nominal × (1 − spread +
-/// 2·spread·u), printed with 6 decimals; every scenario also sets `learning`. The same settings
-/// give the same file on every platform.
+/// A Monte Carlo scenario table over the mismatch factors: scenario `mc<i>` (zero-padded)
+/// draws, in the order of [`MonteCarlo::factors`], one number u per factor from a ChaCha8
+/// generator seeded with `seed` (uniform in [0, 1), `rand` 0.9) and sets factor = nominal × (1 −
+/// spread + 2·spread·u), printed with 6 decimals; every scenario also sets `learning`. The same
+/// settings give the same file on every platform.
 pub fn montecarlo_table(mc: &MonteCarlo) -> Result<String, SweepError> {
     use rand::{Rng, SeedableRng};
     if !(mc.spread.is_finite() && (0.0..1.0).contains(&mc.spread)) {
@@ -898,30 +930,42 @@ pub fn montecarlo_table(mc: &MonteCarlo) -> Result<String, SweepError> {
             mc.spread
         )));
     }
+    if mc.factors.is_empty() {
+        return Err(SweepError::Settings("no mismatch factor to draw".into()));
+    }
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(mc.seed);
     let width = mc.n.saturating_sub(1).to_string().len().max(3);
     let c = &mc.controller;
+    let nominal = mc
+        .factors
+        .iter()
+        .map(|(v, x)| format!("{} {x}", v.strip_prefix(MISMATCH_PREFIX).unwrap_or(v)))
+        .collect::<Vec<_>>()
+        .join(", ");
     let mut s = format!(
-        "# {n}-scenario Monte Carlo over the five mismatch factors of the {c:?} component, learning \
-         {on}.\n# Each factor = nominal × U({lo}, {hi}) (nominal: the original scenario, M 1.2, Jp \
-         0.1, Jy 0.2, Kpy 1.35, Kyy 0.4),\n# drawn by a ChaCha8 generator: orchestrator montecarlo \
-         --n {n} --seed {seed} --spread {spread}{learning_flag}\n",
+        "# {n}-scenario Monte Carlo over the {count} mismatch factor{plural} of the {c:?} \
+         component, learning {on}.\n# Each factor = nominal × U({lo}, {hi}) (nominal: as {system} binds \
+         them, {nominal}),\n# drawn by a ChaCha8 generator: orchestrator montecarlo {system} --n \
+         {n} --seed {seed} --spread {spread}{learning_flag}\n",
         n = mc.n,
+        count = count_in_words(mc.factors.len()),
+        plural = if mc.factors.len() == 1 { "" } else { "s" },
         on = if mc.learning { "on" } else { "off" },
         lo = 1.0 - mc.spread,
         hi = 1.0 + mc.spread,
+        system = mc.system,
         seed = mc.seed,
         spread = mc.spread,
         learning_flag = if mc.learning { "" } else { " --learning false" },
     );
     s.push_str(NAME_COLUMN);
-    for (var, _) in NOMINAL_MISMATCH {
+    for (var, _) in &mc.factors {
         s.push_str(&format!(",{c}.{var}"));
     }
     s.push_str(&format!(",{c}.learning\n"));
     for i in 0..mc.n {
         s.push_str(&format!("mc{i:0width$}"));
-        for (_, nominal) in NOMINAL_MISMATCH {
+        for (_, nominal) in &mc.factors {
             let u: f64 = rng.random();
             let f = nominal * (1.0 - mc.spread + 2.0 * mc.spread * u);
             s.push_str(&format!(",{f:.6}"));
@@ -984,14 +1028,38 @@ mod tests {
         assert_eq!(sorted, (0..11).collect::<Vec<_>>());
     }
 
+    /// For example the helicopter's original scenario.
+    fn example_factors() -> Vec<(String, f64)> {
+        [
+            ("mismatch.M", 1.2),
+            ("mismatch.Jp", 0.1),
+            ("mismatch.Jy", 0.2),
+            ("mismatch.Kpy", 1.35),
+            ("mismatch.Kyy", 0.4),
+        ]
+        .map(|(n, x)| (n.to_owned(), x))
+        .to_vec()
+    }
+
     #[test]
     fn montecarlo_is_reproducible_and_in_range() {
         let mc = MonteCarlo {
             n: 50,
-            ..Default::default()
+            seed: 1,
+            spread: 0.5,
+            learning: true,
+            controller: "controller".into(),
+            factors: example_factors(),
+            system: "s.ssd".into(),
         };
         let a = montecarlo_table(&mc).unwrap();
         assert_eq!(a, montecarlo_table(&mc).unwrap());
+        assert!(
+            a.contains("over the five mismatch factors")
+                && a.contains("M 1.2, Jp 0.1, Jy 0.2, Kpy 1.35, Kyy 0.4")
+                && a.contains("orchestrator montecarlo s.ssd --n 50 --seed 1 --spread 0.5\n"),
+            "{a}"
+        );
         let other = montecarlo_table(&MonteCarlo {
             seed: 2,
             ..mc.clone()
@@ -1003,7 +1071,7 @@ mod tests {
         assert_eq!(t.scenarios[7].name, "mc007");
         assert_eq!(t.columns.len(), 6);
         for s in &t.scenarios {
-            for ((_, nominal), v) in NOMINAL_MISMATCH.iter().zip(&s.values) {
+            for ((_, nominal), v) in mc.factors.iter().zip(&s.values) {
                 let f: f64 = v.parse().unwrap();
                 assert!(
                     f >= nominal * 0.5 - 1e-6 && f <= nominal * 1.5 + 1e-6,
@@ -1012,7 +1080,31 @@ mod tests {
             }
             assert_eq!(s.values[5], "true");
         }
-        assert!(montecarlo_table(&MonteCarlo { spread: 1.0, ..mc }).is_err());
+        // One factor, for example a pendulum's mass: one column.
+        let one = montecarlo_table(&MonteCarlo {
+            factors: vec![("mismatch.m".into(), 2.0)],
+            ..mc.clone()
+        })
+        .unwrap();
+        assert!(one.contains("over the one mismatch factor of"), "{one}");
+        assert_eq!(
+            parse(&one).unwrap().columns,
+            ["controller.mismatch.m", "controller.learning"]
+        );
+        assert!(
+            montecarlo_table(&MonteCarlo {
+                spread: 1.0,
+                ..mc.clone()
+            })
+            .is_err()
+        );
+        assert!(
+            montecarlo_table(&MonteCarlo {
+                factors: vec![],
+                ..mc
+            })
+            .is_err()
+        );
     }
 
     #[test]
