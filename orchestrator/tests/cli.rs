@@ -189,12 +189,7 @@ fn compare_writes_csvs_metrics_plots_and_reproduces_the_reference_metrics() {
     for f in ["learning_on.csv", "learning_off.csv", "metrics.json"] {
         assert!(out.join(f).is_file(), "{f}");
     }
-    for f in [
-        "states.png",
-        "voltages.png",
-        "critic.png",
-        "rbf_centres.png",
-    ] {
+    for f in ["states.png", "inputs.png", "critic.png", "rbf_centres.png"] {
         let bytes = fs::read(out.join(f)).unwrap();
         assert!(bytes.starts_with(b"\x89PNG\r\n\x1a\n"), "{f} is a PNG");
         assert!(
@@ -249,6 +244,114 @@ fn compare_writes_csvs_metrics_plots_and_reproduces_the_reference_metrics() {
             worst.0, worst.1
         );
     }
+}
+
+/// compare finds the plant and the controller by their variables, not by their names: the
+/// helicopter system with its components renamed gives the same metric keys, and a system
+/// without a learning controller is refused with a message saying what is missing.
+#[test]
+fn compare_discovers_renamed_components_and_refuses_a_system_without_a_controller() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let fmus = common::fmu_dir();
+    let ssd = fs::read_to_string(system())
+        .unwrap()
+        .replace("../target/fmu/", &format!("{}/", fmus.display()))
+        .replace("\"plant\"", "\"heli\"")
+        .replace("\"controller\"", "\"ctl\"");
+    let renamed = d.join("renamed.ssd");
+    fs::write(&renamed, ssd).unwrap();
+    let out = d.join("out");
+    let stdout = succeeds(&[
+        "compare",
+        renamed.to_str().unwrap(),
+        "--stop-time",
+        "1",
+        "--no-plots",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(stdout.contains("rms_err_psi_deg"), "{stdout}");
+    let m = json(&out.join("metrics.json"));
+    let mut keys: Vec<&str> = m["learning_on"]
+        .as_object()
+        .unwrap()
+        .keys()
+        .map(String::as_str)
+        .collect();
+    keys.sort();
+    let mut want = vec![
+        "n_steps",
+        "dt",
+        "T",
+        "rms_err_theta_deg",
+        "rms_err_psi_deg",
+        "max_abs_err_theta_deg",
+        "max_abs_err_psi_deg",
+        "rms_err_theta_deg_last5s",
+        "rms_err_psi_deg_last5s",
+        "max_abs_err_theta_deg_last5s",
+        "max_abs_err_psi_deg_last5s",
+        "rms_Vp",
+        "rms_Vy",
+        "max_abs_Vp",
+        "max_abs_Vy",
+        "frac_steps_u_saturated",
+        "frac_steps_constraint_violated",
+        "mean_residual_norm_last5s",
+        "mean_residual_norm_all",
+        "final_J_hat",
+        "final_phi",
+        "final_state_at_T",
+        "final_f_hat",
+        "wall_s",
+        "wall_s_per_step",
+    ];
+    want.sort();
+    assert_eq!(keys, want);
+    assert_eq!(m["learning_off"]["n_steps"], serde_json::json!(1000));
+    assert_eq!(
+        m["learning_on"]["final_state_at_T"]
+            .as_array()
+            .unwrap()
+            .len(),
+        4
+    );
+
+    let plant = fmu("HelicopterPlant");
+    fails(
+        &[
+            "compare",
+            plant.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        2,
+        &[
+            "compare needs a plant and a learning controller: no component has outputs J_hat, \
+           phi, residual_norm",
+        ],
+    );
+    fails(
+        &["compare", renamed.to_str().unwrap(), "--controller", "heli"],
+        2,
+        &["\"heli\" does not have the outputs J_hat, phi, residual_norm"],
+    );
+    // SYSTEM is required: no environment is assumed.
+    fails(&["compare"], 2, &["SYSTEM"]);
+}
+
+/// pack-ssp writes target/ssp/<the .ssd's stem>.ssp by default.
+#[test]
+fn pack_ssp_names_its_default_output_after_the_system() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_orchestrator"))
+        .args(["pack-ssp", system().to_str().unwrap()])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(dir.path().join("target/ssp/helicopter.ssp").is_file());
 }
 
 #[test]

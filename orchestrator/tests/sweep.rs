@@ -6,7 +6,8 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use orchestrator::metrics::{self, Metrics, MetricsSpec};
+use orchestrator::environment::Environment;
+use orchestrator::metrics::{self, MetricsSpec};
 use orchestrator::results::TimeSeries;
 use orchestrator::sweep::{self, MonteCarlo};
 use orchestrator::system::{LoadedSystem, ParamOverride};
@@ -16,6 +17,66 @@ use common::root;
 
 fn system() -> PathBuf {
     common::helicopter_system()
+}
+
+/// The summary's metric columns of the helicopter system, exactly those it had before the
+/// orchestrator discovered them from the FMUs.
+const HELICOPTER_COLUMNS: [&str; 27] = [
+    "n_steps",
+    "dt",
+    "T",
+    "rms_err_theta_deg",
+    "rms_err_psi_deg",
+    "max_abs_err_theta_deg",
+    "max_abs_err_psi_deg",
+    "rms_err_theta_deg_last5s",
+    "rms_err_psi_deg_last5s",
+    "max_abs_err_theta_deg_last5s",
+    "max_abs_err_psi_deg_last5s",
+    "rms_Vp",
+    "rms_Vy",
+    "max_abs_Vp",
+    "max_abs_Vy",
+    "frac_steps_u_saturated",
+    "frac_steps_constraint_violated",
+    "mean_residual_norm_last5s",
+    "mean_residual_norm_all",
+    "final_J_hat",
+    "final_phi",
+    "final_theta",
+    "final_psi",
+    "final_dtheta",
+    "final_dpsi",
+    "final_fhat_theta",
+    "final_fhat_psi",
+];
+
+/// The helicopter system's discovered shape.
+fn environment(scenario: &LoadedSystem) -> Environment {
+    Environment::of_system(scenario, None, None).unwrap()
+}
+
+#[test]
+fn the_helicopter_shape_is_discovered_from_its_fmus() {
+    let scenario = LoadedSystem::load(&system()).unwrap();
+    let env = environment(&scenario);
+    assert_eq!(
+        (env.plant.as_str(), env.controller.as_str()),
+        ("plant", "controller")
+    );
+    let names = |v: &[orchestrator::environment::Signal]| {
+        v.iter().map(|s| s.name.clone()).collect::<Vec<_>>()
+    };
+    assert_eq!(names(&env.positions), ["theta", "psi"]);
+    assert_eq!(names(&env.states), ["theta", "psi", "dtheta", "dpsi"]);
+    assert_eq!(names(&env.inputs), ["Vp", "Vy"]);
+    assert_eq!(env.estimates, ["theta", "psi"]);
+    assert_eq!(metrics::column_names(&env), HELICOPTER_COLUMNS);
+    let spec = MetricsSpec::for_scenario(&scenario, &[], &env);
+    assert_eq!(
+        (spec.u_max, spec.kb.as_slice()),
+        (50.0, [0.5, 1.6].as_slice())
+    );
 }
 
 fn orchestrator(args: &[&str]) -> Output {
@@ -151,6 +212,7 @@ fn a_sweep_gives_exactly_the_metrics_of_run_for_each_scenario() {
             .skip(1)
             .map(str::to_owned)
             .collect::<Vec<_>>(),
+        &HELICOPTER_COLUMNS.map(str::to_owned),
     );
     assert_eq!(header, expected_header);
     assert_eq!(rows.len(), 4);
@@ -187,10 +249,10 @@ fn a_sweep_gives_exactly_the_metrics_of_run_for_each_scenario() {
             "{name}: the sweep's kept results differ from run's"
         );
         let series = TimeSeries::read_csv(&csv).unwrap();
-        let spec = MetricsSpec::for_scenario(&scenario, &overrides, "plant", "controller");
+        let spec = MetricsSpec::for_scenario(&scenario, &overrides, &environment(&scenario));
         let m = metrics::compute(&series, &spec).unwrap();
         for (key, value) in m.columns() {
-            let got: f64 = cell(&header, row, key).parse().unwrap();
+            let got: f64 = cell(&header, row, &key).parse().unwrap();
             assert_eq!(
                 got.to_bits(),
                 value.to_bits(),
@@ -379,7 +441,7 @@ fn a_bad_value_fails_its_scenario_only() {
         0,
     );
     let (h2, r2) = read_summary(&alone.join("summary.csv"));
-    for key in Metrics::COLUMNS {
+    for key in HELICOPTER_COLUMNS {
         assert_eq!(
             cell(&h2, &r2[0], key),
             cell(&header, &rows[4], key),
@@ -467,7 +529,11 @@ fn bad_tables_and_flags_are_usage_errors() {
 fn summary_text(columns: &[&str], rows: &[(usize, &str)]) -> String {
     let cols: Vec<String> = columns.iter().map(|c| (*c).to_owned()).collect();
     let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(sweep::summary_header(&cols)).unwrap();
+    w.write_record(sweep::summary_header(
+        &cols,
+        &HELICOPTER_COLUMNS.map(str::to_owned),
+    ))
+    .unwrap();
     for (i, name) in rows {
         let mut r = vec![
             i.to_string(),
@@ -476,7 +542,7 @@ fn summary_text(columns: &[&str], rows: &[(usize, &str)]) -> String {
             String::new(),
         ];
         r.extend(cols.iter().map(|_| "1".to_owned()));
-        r.extend(Metrics::COLUMNS.iter().map(|_| "0.5".to_owned()));
+        r.extend(HELICOPTER_COLUMNS.iter().map(|_| "0.5".to_owned()));
         r.push("0.01".into());
         w.write_record(r).unwrap();
     }
@@ -568,11 +634,44 @@ fn merge_rejects_mismatched_columns_duplicates_and_gaps() {
 #[test]
 fn the_shipped_monte_carlo_table_is_reproducible() {
     let shipped = root().join("systems/montecarlo_200.csv");
-    let (stdout, _) = expect_code(&["montecarlo", "--n", "200", "--seed", "1"], 0);
+    system(); // the FMUs it names, built
+    let (stdout, _) = expect_code(
+        &[
+            "montecarlo",
+            "systems/helicopter.ssd",
+            "--n",
+            "200",
+            "--seed",
+            "1",
+        ],
+        0,
+    );
     assert_eq!(stdout, fs::read_to_string(&shipped).unwrap());
+    let scenario = LoadedSystem::load(&system()).unwrap();
+    let factors = sweep::mismatch_factors(&scenario, "controller").unwrap();
+    let nominal: Vec<(&str, f64)> = factors.iter().map(|(n, x)| (n.as_str(), *x)).collect();
+    assert_eq!(
+        nominal,
+        [
+            ("mismatch.M", 1.2),
+            ("mismatch.Jp", 0.1),
+            ("mismatch.Jy", 0.2),
+            ("mismatch.Kpy", 1.35),
+            ("mismatch.Kyy", 0.4)
+        ]
+    );
     assert_eq!(
         stdout,
-        sweep::montecarlo_table(&MonteCarlo::default()).unwrap()
+        sweep::montecarlo_table(&MonteCarlo {
+            n: 200,
+            seed: 1,
+            spread: 0.5,
+            learning: true,
+            controller: "controller".into(),
+            factors,
+            system: "systems/helicopter.ssd".into(),
+        })
+        .unwrap()
     );
     let t = sweep::ScenarioTable::read(&shipped).unwrap();
     assert_eq!(t.scenarios.len(), 200);
