@@ -564,3 +564,90 @@ pub fn compare_plots(
     files.push(path);
     Ok(files)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::environment::fixtures::{controller, plant, wiring};
+
+    /// A loop of `positions` and `inputs` and a series of 50 rows with every column it reads.
+    fn example(positions: &[(&str, &str)], inputs: &[&str]) -> (Environment, TimeSeries) {
+        let (p, c) = (
+            plant(positions, inputs),
+            controller(
+                positions,
+                &inputs.iter().map(|i| (*i, "N")).collect::<Vec<_>>(),
+            ),
+        );
+        let env = Environment::discover(
+            &[("plant", &p), ("controller", &c)],
+            &wiring(positions, inputs),
+            None,
+            None,
+        )
+        .unwrap();
+        let mut labels: Vec<String> = env
+            .states
+            .iter()
+            .map(|s| env.plant_column(&s.name))
+            .collect();
+        for p in &env.positions {
+            labels.push(env.controller_column(&format!("{}_d", p.name)));
+        }
+        for u in &env.inputs {
+            labels.push(env.controller_column(&u.name));
+        }
+        for v in crate::environment::LEARNING_OUTPUTS {
+            labels.push(env.controller_column(v));
+        }
+        let mut ts = TimeSeries::new();
+        let width = labels.len();
+        ts.labels = labels;
+        for k in 0..50u64 {
+            let t = k as f64 * 0.1;
+            let row: Vec<f64> = (0..width).map(|j| (t + j as f64).sin() + 1.5).collect();
+            ts.push_row(k, t, &row);
+        }
+        (env, ts)
+    }
+
+    #[test]
+    fn the_layout_follows_the_number_of_positions_and_inputs() {
+        for (positions, inputs) in [
+            (&[("x", "m")][..], &["F"][..]),
+            (
+                &[("roll", "rad"), ("pitch", "rad"), ("yaw", "rad")][..],
+                &["tau_x", "tau_y", "tau_z"][..],
+            ),
+        ] {
+            let (env, ts) = example(positions, inputs);
+            let n = 2 * positions.len();
+            let network = Network {
+                critic_centers: vec![vec![0.1; n]; 3],
+                actor_centers: vec![vec![-0.1; n]; 3],
+            };
+            let dir = tempfile::tempdir().unwrap();
+            let files = compare_plots(dir.path(), &env, &ts, &ts, Some(&network)).unwrap();
+            let names: Vec<String> = files
+                .iter()
+                .map(|f| f.file_name().unwrap().to_string_lossy().into_owned())
+                .collect();
+            assert_eq!(
+                names,
+                ["states.png", "inputs.png", "critic.png", "rbf_centres.png"]
+            );
+            let size = |f: &str| {
+                let b = std::fs::read(dir.path().join(f)).unwrap();
+                assert!(b.starts_with(b"\x89PNG\r\n\x1a\n"), "{f}");
+                // The IHDR chunk: width and height, big-endian, at bytes 16…24.
+                let be = |i: usize| u32::from_be_bytes(b[i..i + 4].try_into().unwrap());
+                (be(16), be(20))
+            };
+            let cols = positions.len() as u32;
+            // One column per position (at least 1500 px wide), three rows (state, error,
+            // velocity); one row per input.
+            assert_eq!(size("states.png"), ((750 * cols).max(1500), 1500));
+            assert_eq!(size("inputs.png").1, 400 * inputs.len() as u32);
+        }
+    }
+}

@@ -353,8 +353,9 @@ impl SystemBuilder {
     ///
     /// An exchanged output is final for the communication point: the stages set every input it
     /// depends on before they read it, and none after (Jacobi records before any set). Reading
-    /// it again costs a call into the FMU per component and row: for the helicopter's plant
-    /// 6947 → 6562 instructions a step with every row kept in memory (callgrind), 6% of the run.
+    /// it again costs a call into the FMU per component and row: for example for the plant of
+    /// the repository's helicopter system 6947 → 6562 instructions a step with every row kept in
+    /// memory (callgrind), 6% of the run.
     fn recorder(&self, recorded: &[VarRef], exchanged: &[(VarRef, usize)]) -> Recorder {
         let mut gets = Batches::default();
         let at: Vec<_> = recorded

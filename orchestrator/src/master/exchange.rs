@@ -9,8 +9,9 @@
 //! the [`Slave`] trait.
 //!
 //! `#[inline(always)]` on the small per-batch functions: without it the loop costs 6403 instead
-//! of 6185 instructions per step of the helicopter run (callgrind, no per-step output; the
-//! in-process floor is 4908), i.e. 1.30× instead of 1.26× the floor.
+//! of 6185 instructions per step of the run measured (for example the repository's helicopter
+//! system; callgrind, no per-step output; the in-process floor is 4908), i.e. 1.30× instead of
+//! 1.26× the floor.
 
 use fmi2::model_description::BaseType;
 
