@@ -279,6 +279,13 @@ pub struct SweepArgs {
     /// ≡ K−1 mod N) and write DIR/summary.shard-K-of-N.csv; join the shards with `merge`.
     #[arg(long, value_name = "K/N")]
     pub shard: Option<String>,
+    /// Count the scenarios whose last-5-s RMS tracking error is above LIMIT, in the position's
+    /// reported unit (degrees for an angle): `POS=LIMIT` for one position, a bare `LIMIT` for
+    /// every position without its own; repeatable. The count, and how many crossed the barrier,
+    /// are printed after the summary line (e.g. `--max-rms-last5s theta=1 --max-rms-last5s
+    /// psi=2` for the helicopter's 1° pitch / 2° yaw).
+    #[arg(long = "max-rms-last5s", value_name = "[POS=]LIMIT")]
+    pub max_rms_last5s: Vec<String>,
     /// Name of the plant component, for the metrics [default: discovered, as for compare].
     #[arg(long)]
     pub plant: Option<String>,
@@ -1188,6 +1195,14 @@ pub fn sweep(a: &SweepArgs) -> Result<SweepReport> {
     }
     let env = environment(&scenario, a.plant.as_deref(), a.controller.as_deref())?;
     let metric_columns = metrics::column_names(&env);
+    let limits = a
+        .max_rms_last5s
+        .iter()
+        .map(|l| l.parse::<sweep::RmsLimit>())
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|m| UsageError(format!("--max-rms-last5s {m}")))?;
+    // Checked before the sweep runs: a misspelt position is a usage error, not a late one.
+    sweep::tally(&[], &env, &limits).map_err(|e| UsageError(e.to_string()))?;
     let opts = SweepOptions {
         algorithm: a.experiment.algorithm.into(),
         experiment: exp,
@@ -1234,6 +1249,9 @@ pub fn sweep(a: &SweepArgs) -> Result<SweepReport> {
     }
     sweep::write_summary(&summary, &table.columns, &metric_columns, &outcomes)?;
     let failed = outcomes.iter().filter(|o| o.result.is_err()).count();
+    let tally = (!limits.is_empty())
+        .then(|| sweep::tally(&outcomes, &opts.env, &limits))
+        .transpose()?;
     say!(
         "{}: {} scenario(s){} in {:.2} s ({:.2} runs/s on {} worker(s)): {} ok, {failed} failed \
          → {}",
@@ -1246,6 +1264,16 @@ pub fn sweep(a: &SweepArgs) -> Result<SweepReport> {
         outcomes.len() - failed,
         summary.display()
     )?;
+    if let Some(t) = &tally {
+        let limits: Vec<String> = t.limits.iter().map(|(k, l)| format!("{k} > {l}")).collect();
+        say!(
+            "{} of {} scenario(s) above the limits ({}); {} crossed the barrier",
+            t.above,
+            t.ok,
+            limits.join(", "),
+            t.crossed
+        )?;
+    }
     if failed > 0 {
         for o in outcomes.iter().filter(|o| o.result.is_err()).take(5) {
             if let Err(e) = &o.result {

@@ -848,6 +848,116 @@ pub fn merge(
     })
 }
 
+/// A limit on the last-5-s RMS tracking error of one position, or of every position without a
+/// limit of its own (`--max-rms-last5s [POS=]LIMIT`), in the position's reported unit (degrees
+/// for an angle).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RmsLimit {
+    /// The position it applies to; `None`: every position without a limit of its own.
+    pub position: Option<String>,
+    /// The limit.
+    pub limit: f64,
+}
+
+impl FromStr for RmsLimit {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<RmsLimit, String> {
+        let (position, value) = match s.split_once('=') {
+            Some((p, v)) if !p.trim().is_empty() => (Some(p.trim().to_owned()), v),
+            Some(_) => return Err(format!("{s:?}: a position name before '='")),
+            None => (None, s),
+        };
+        let limit: f64 = value
+            .trim()
+            .parse()
+            .map_err(|_| format!("{s:?}: the limit {value:?} is not a number"))?;
+        if !(limit.is_finite() && limit >= 0.0) {
+            return Err(format!("{s:?}: the limit must be finite and ≥ 0"));
+        }
+        Ok(RmsLimit { position, limit })
+    }
+}
+
+/// How many scenarios of a sweep broke the limits.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tally {
+    /// The limits applied: `(metric key, limit)`, e.g. `("rms_err_q1_deg_last5s", 1.0)`.
+    pub limits: Vec<(String, f64)>,
+    /// Scenarios that ran (status ok).
+    pub ok: usize,
+    /// Of those, the ones with some position above its limit.
+    pub above: usize,
+    /// Of those that ran, the ones that crossed the barrier at some step
+    /// (`frac_steps_constraint_violated` > 0).
+    pub crossed: usize,
+}
+
+/// Count the `outcomes` above `limits` (a named limit wins over the unnamed one for its
+/// position; a position with neither is not checked) and those that crossed the barrier. A
+/// limit naming no position of `env` is a settings error.
+pub fn tally(
+    outcomes: &[Outcome],
+    env: &Environment,
+    limits: &[RmsLimit],
+) -> Result<Tally, SweepError> {
+    for l in limits {
+        if let Some(p) = &l.position
+            && !env.positions.iter().any(|q| &q.name == p)
+        {
+            return Err(SweepError::Settings(format!(
+                "--max-rms-last5s {p}=…: no position {p:?} (positions: {})",
+                env.positions
+                    .iter()
+                    .map(|q| q.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )));
+        }
+    }
+    let applied: Vec<(String, f64)> = env
+        .positions
+        .iter()
+        .filter_map(|p| {
+            let own = limits
+                .iter()
+                .rev()
+                .find(|l| l.position.as_ref() == Some(&p.name));
+            let any = limits.iter().rev().find(|l| l.position.is_none());
+            let limit = own.or(any)?.limit;
+            Some((
+                format!("rms_err_{}{}_last5s", p.name, p.metric_suffix()),
+                limit,
+            ))
+        })
+        .collect();
+    let ran: Vec<&Metrics> = outcomes
+        .iter()
+        .filter_map(|o| o.result.as_ref().ok())
+        .collect();
+    let above = ran
+        .iter()
+        .filter(|m| {
+            applied
+                .iter()
+                .any(|(key, limit)| m.get(key).is_some_and(|v| v > *limit || v.is_nan()))
+        })
+        .count();
+    let crossed = ran
+        .iter()
+        .filter(|m| {
+            m.get("frac_steps_constraint_violated")
+                .is_some_and(|f| f > 0.0)
+        })
+        .count();
+    Ok(Tally {
+        limits: applied,
+        ok: ran.len(),
+        above,
+        crossed,
+    })
+}
+
 /// The prefix of the controller's mismatch factors (docs/design.md §11: `mismatch.<p>`).
 pub const MISMATCH_PREFIX: &str = "mismatch.";
 
@@ -1105,6 +1215,76 @@ mod tests {
             })
             .is_err()
         );
+    }
+
+    #[test]
+    fn limits_are_per_position_with_a_default() {
+        use crate::environment::fixtures::{controller, plant, wiring};
+        // For example an arm with two joints q1, q2 (rad) and a slider s (m).
+        let pos = [("q1", "rad"), ("q2", "rad"), ("s", "m")];
+        let ins = ["tau1", "tau2", "f"];
+        let (p, c) = (plant(&pos, &ins), controller(&pos, &ins.map(|i| (i, "N"))));
+        let env = Environment::discover(
+            &[("plant", &p), ("controller", &c)],
+            &wiring(&pos, &ins),
+            None,
+            None,
+        )
+        .unwrap();
+        let outcome = |q1: f64, q2: f64, s: f64, crossed: f64| Outcome {
+            index: 0,
+            name: "x".into(),
+            values: vec![],
+            result: Ok(Metrics {
+                n_steps: 1,
+                dt: 1.0,
+                t: 1.0,
+                scalars: vec![
+                    ("rms_err_q1_deg_last5s".into(), q1),
+                    ("rms_err_q2_deg_last5s".into(), q2),
+                    ("rms_err_s_m_last5s".into(), s),
+                    ("frac_steps_constraint_violated".into(), crossed),
+                ],
+                final_state: vec![],
+                final_f_hat: vec![],
+                wall_s: None,
+                wall_s_per_step: None,
+            }),
+            wall_time: Duration::ZERO,
+        };
+        let failed = Outcome {
+            result: Err("bad".into()),
+            ..outcome(9.0, 9.0, 9.0, 1.0)
+        };
+        let outcomes = [
+            outcome(0.5, 1.5, 0.0, 0.0),      // within q1 ≤ 1, q2 ≤ 2
+            outcome(1.01, 0.0, 0.0, 0.0),     // q1 above
+            outcome(0.0, 2.5, 0.0, 0.01),     // q2 above, crossed
+            outcome(0.0, 0.0, 0.2, 0.0),      // s above the default 0.1
+            outcome(f64::NAN, 0.0, 0.0, 0.0), // NaN counts as above
+            failed,
+        ];
+        let limits: Vec<RmsLimit> = ["0.1", "q1=1", "q2=2"]
+            .iter()
+            .map(|s| s.parse().unwrap())
+            .collect();
+        let t = tally(&outcomes, &env, &limits).unwrap();
+        assert_eq!(
+            t.limits,
+            [
+                ("rms_err_q1_deg_last5s".to_owned(), 1.0),
+                ("rms_err_q2_deg_last5s".to_owned(), 2.0),
+                ("rms_err_s_m_last5s".to_owned(), 0.1)
+            ]
+        );
+        assert_eq!((t.ok, t.above, t.crossed), (5, 4, 1));
+        // Only named limits: s is not checked.
+        let t = tally(&outcomes, &env, &limits[1..]).unwrap();
+        assert_eq!((t.limits.len(), t.above), (2, 3));
+        assert!(tally(&outcomes, &env, &["theta=1".parse().unwrap()]).is_err());
+        for bad in ["x", "=1", "q1=-1", "q1=inf"] {
+            assert!(bad.parse::<RmsLimit>().is_err(), "{bad}");
+        }
     }
 
     #[test]

@@ -776,3 +776,81 @@ fn an_fmu_instantiable_once_per_process_runs_on_one_worker() {
     );
     assert!(stderr.contains("only once per process"), "{stderr}");
 }
+
+/// `--max-rms-last5s` counts the scenarios above per-position limits and those that crossed the
+/// barrier; a limit for a position the system does not have is a usage error.
+#[test]
+fn sweep_counts_scenarios_above_per_position_limits() {
+    let sys = system();
+    let dir = tempfile::tempdir().unwrap();
+    let table = write(dir.path(), "scenarios.csv", TABLE);
+    let out = dir.path().join("sweep");
+    let args = |limits: &[&'static str]| {
+        let mut a = vec![
+            "sweep".to_owned(),
+            s(&sys).to_owned(),
+            "--scenarios".into(),
+            s(&table).to_owned(),
+            "--stop-time".into(),
+            "1".into(),
+            "--out".into(),
+            s(&out).to_owned(),
+        ];
+        for l in limits {
+            a.push("--max-rms-last5s".into());
+            a.push((*l).into());
+        }
+        a
+    };
+    let run = |limits: &[&'static str], code: i32| {
+        let a = args(limits);
+        let argv: Vec<&str> = a.iter().map(String::as_str).collect();
+        expect_code(&argv, code)
+    };
+    // Over the first second every scenario is off by more than 0° in pitch; none by 1e6°.
+    let (stdout, _) = run(&["theta=0", "psi=1e6"], 0);
+    assert!(
+        stdout.contains(
+            "4 of 4 scenario(s) above the limits (rms_err_theta_deg_last5s > 0, \
+             rms_err_psi_deg_last5s > 1000000)"
+        ),
+        "{stdout}"
+    );
+    let (stdout, _) = run(&["1e6"], 0);
+    assert!(stdout.contains("0 of 4 scenario(s) above"), "{stdout}");
+    let (_, stderr) = run(&["pitch=1"], 2);
+    assert!(
+        stderr.contains("no position \"pitch\" (positions: theta, psi)"),
+        "{stderr}"
+    );
+    let (_, stderr) = run(&["theta=x"], 2);
+    assert!(stderr.contains("not a number"), "{stderr}");
+}
+
+/// docs/design.md §13: on the shipped Monte Carlo table the defaults leave 97 of 200 scenarios
+/// above 1° pitch / 2° yaw last-5-s RMS and 13 crossing the barrier.
+#[test]
+#[ignore = "long: 200 runs of 25 s"]
+fn the_monte_carlo_failure_counts_of_the_design_are_reproduced() {
+    let sys = system();
+    let dir = tempfile::tempdir().unwrap();
+    let (stdout, _) = expect_code(
+        &[
+            "sweep",
+            s(&sys),
+            "--scenarios",
+            s(&root().join("systems/montecarlo_200.csv")),
+            "--out",
+            s(dir.path()),
+            "--max-rms-last5s",
+            "theta=1",
+            "--max-rms-last5s",
+            "psi=2",
+        ],
+        0,
+    );
+    assert!(
+        stdout.contains("97 of 200 scenario(s) above the limits") && stdout.contains("13 crossed"),
+        "{stdout}"
+    );
+}
