@@ -70,6 +70,8 @@ with FMU debug logging switched on), -q only errors. RUST_LOG overrides both.";
 const SWEEP_HELP: &str = "\
 Summary (one row per scenario, in table order):
   index,name,status,error,<the table's parameter columns>,<docs/design.md §6 metrics>,wall_s
+  (the metrics named after the positions and inputs the FMUs declare: rms_err_<pos>_deg for an
+  angle, rms_err_<pos>_<unit> otherwise, rms_<input>, max_abs_<input>, …)
   index: the scenario's 0-based row in the table; status: ok or failed; error: one line, empty
   when ok; metrics empty for a failed scenario; wall_s: the scenario's wall time (the only
   column that differs between two runs of the same sweep).
@@ -282,8 +284,8 @@ pub struct SweepArgs {
     /// Count the scenarios whose last-5-s RMS tracking error is above LIMIT, in the position's
     /// reported unit (degrees for an angle): `POS=LIMIT` for one position, a bare `LIMIT` for
     /// every position without its own; repeatable. The count, and how many crossed the barrier,
-    /// are printed after the summary line (e.g. `--max-rms-last5s theta=1 --max-rms-last5s
-    /// psi=2` for the helicopter's 1° pitch / 2° yaw).
+    /// are printed after the summary line (for example `--max-rms-last5s theta=1
+    /// --max-rms-last5s psi=2` for the helicopter's 1° pitch / 2° yaw).
     #[arg(long = "max-rms-last5s", value_name = "[POS=]LIMIT")]
     pub max_rms_last5s: Vec<String>,
     /// Name of the plant component, for the metrics [default: discovered, as for compare].

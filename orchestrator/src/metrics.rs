@@ -1,15 +1,16 @@
 //! The metrics of docs/design.md §6, computed from full-resolution results (every communication step).
 //!
 //! Windows, with N steps, t_k = t_start + k·h and t_end = t_N:
-//! - tracking errors, voltages, saturation and constraint violation: rows k = 0 … N−1 (the
-//!   samples at which voltages were computed and applied; the row at t_end is not counted);
+//! - tracking errors, actuator inputs, saturation and constraint violation: rows k = 0 … N−1
+//!   (the samples at which inputs were computed and applied; the row at t_end is not counted);
 //!   "last 5 s" = t_k ≥ t_end − 5;
 //! - learning signals (residual norm): rows k = 1 … N, i.e. the learning updates (the update at
 //!   t_k uses the interval [t_{k−1}, t_k]); "last 5 s" = t_end − 5 < t_k ≤ t_end;
 //! - final values: the row at t_end (`final_J_hat`, `final_phi`, `final_state_at_T`,
 //!   `final_f_hat`).
 //!
-//! Key names are those of the reference's `metrics.json` where they exist.
+//! Key names follow the discovered [`Environment`]; for the helicopter they are those of the
+//! reference's `metrics.json`.
 
 use serde::ser::{Serialize, SerializeMap, Serializer};
 
