@@ -4,12 +4,10 @@
 
 use fmi2::testing::{CountingAllocator, allocations_on_this_thread};
 
-use dynamics::{
-    DormandPrince, Helicopter, HelicopterParams, IntegratorSettings, Reference, SinusoidalReference,
-};
-use learning_controller::{
-    ControllerConfig, LearningController, MismatchFactors, Network, controller_model,
-};
+use dynamics::{DormandPrince, IntegratorSettings, Reference};
+use environments::environment::{Environment, nominal};
+use environments::{Helicopter, Model, believed_model, demo_factors};
+use learning_controller::{ControllerConfig, LearningController, Network};
 
 /// Counts allocations of the current thread (other test threads do not disturb the count).
 #[global_allocator]
@@ -39,14 +37,10 @@ fn a_closed_loop_step_does_not_allocate() {
         2,
     )
     .unwrap();
-    let model = controller_model(
-        &HelicopterParams::default(),
-        &MismatchFactors::original_scenario(),
-    )
-    .unwrap();
+    let model = believed_model::<Helicopter>(&nominal::<Helicopter>(), &demo_factors::<Helicopter>()).unwrap();
     let mut controller = LearningController::new(model, config, network).unwrap();
-    let plant = Helicopter::default();
-    let reference = SinusoidalReference::default();
+    let plant = Model::<Helicopter>::new(nominal::<Helicopter>());
+    let reference = Helicopter::reference();
     let mut integrator = DormandPrince::<4>::new(IntegratorSettings::default()).unwrap();
     let saved = controller.state().clone();
 

@@ -7,9 +7,9 @@
 mod common;
 
 use common::{Csv, reference_path};
-use dynamics::{
-    DormandPrince, Helicopter, HelicopterParams, IntegratorSettings, Reference, SinusoidalReference,
-};
+use dynamics::{DormandPrince, IntegratorSettings, Reference};
+use environments::environment::{Environment, nominal};
+use environments::{Helicopter, Model};
 
 /// Row-0 voltages of both reference runs (the controller's output at t = 0, from rest).
 const U0: [f64; 2] = [3.7621429348197957, 31.84125793910562];
@@ -23,7 +23,7 @@ fn json(rel: &str) -> serde_json::Value {
 
 #[test]
 fn reference_columns_match_trajectory_csv() {
-    let reference = SinusoidalReference::default();
+    let reference = Helicopter::reference();
     for run in ["default_on", "default_off"] {
         let csv = Csv::read(&reference_path(&format!("{run}/trajectory.csv")));
         assert_eq!(csv.rows.len(), 2500);
@@ -51,9 +51,12 @@ fn reference_columns_match_trajectory_csv() {
 fn config_env_params_are_the_nominal_parameters() {
     for run in ["default_on", "default_off"] {
         let config = json(&format!("{run}/config.json"));
-        let params: HelicopterParams =
-            serde_json::from_value(config["env_params"].clone()).unwrap();
-        assert_eq!(params, HelicopterParams::default(), "{run}");
+        // Every parameter of the table, by name, at its nominal value, and nothing else.
+        let given = config["env_params"].as_object().unwrap();
+        assert_eq!(given.len(), Helicopter::PARAMETERS.len(), "{run}");
+        for p in Helicopter::PARAMETERS {
+            assert_eq!(given[p.name].as_f64(), Some(p.default), "{run}: {}", p.name);
+        }
         let ivp = &config["solve_ivp"];
         let s = IntegratorSettings::default();
         assert_eq!(ivp["method"], "RK45");
@@ -68,7 +71,7 @@ fn config_env_params_are_the_nominal_parameters() {
 /// relative (value from `environments/tests/data/rk45_vectors.csv`, first row).
 #[test]
 fn first_call_from_rest_takes_two_internal_steps() {
-    let heli = Helicopter::default();
+    let heli = Model::<Helicopter>::new(nominal::<Helicopter>());
     let mut dp = DormandPrince::<4>::default();
     let mut x = [0.0; 4];
     let stats = heli
@@ -102,7 +105,7 @@ fn first_call_from_rest_takes_two_internal_steps() {
 /// truncation error is O(h²) ≈ 1e-9.
 #[test]
 fn integrated_slope_at_start_matches_f_plus_g_u() {
-    let heli = Helicopter::default();
+    let heli = Model::<Helicopter>::new(nominal::<Helicopter>());
     let x0 = [0.0; 4];
     let end = |h: f64| {
         let mut x = x0;
@@ -119,13 +122,13 @@ fn integrated_slope_at_start_matches_f_plus_g_u() {
     };
     let h = 1e-5;
     let (xh, xh2) = (end(h), end(h / 2.0));
-    let f = heli.drift_array(&x0);
-    let g = heli.input_matrix_array(&x0);
+    let (mut f, mut g, mut gd) = ([0.0; 2], [0.0; 4], [0.0; 4]);
+    Helicopter::dynamics(heli.params(), &x0, &mut f, &mut g, &mut gd);
     let want = [
         0.0,
         0.0,
-        f[0] + g[0][0] * U0[0] + g[0][1] * U0[1],
-        f[1] + g[1][0] * U0[0] + g[1][1] * U0[1],
+        f[0] + g[0] * U0[0] + g[1] * U0[1],
+        f[1] + g[2] * U0[0] + g[3] * U0[1],
     ];
     for i in 0..4 {
         let d1 = (xh[i] - x0[i]) / h;

@@ -10,19 +10,18 @@
 //! Run with `--nocapture` to see the deviations achieved.
 //!
 //! Besides the reference (a tolerance of 1e-9 rad, docs/design.md §8), each run is compared with
-//! a golden run of this implementation (`tests/data/golden_<scenario>.csv`, every 100 ms) at
+//! a golden run of this implementation (`tests/golden/golden_<scenario>.csv`, every 100 ms) at
 //! 1e-12: a refactor that changes the numbers by more than rounding noise fails here. After an
 //! intended change of the numerics, rewrite the golden files with
-//! `GOLDEN_UPDATE=1 cargo test --release -p fmu-controller --test parity` and say why in the
+//! `GOLDEN_UPDATE=1 cargo test --release -p environments --test parity` and say why in the
 //! commit.
 
 use std::path::PathBuf;
 
-use dynamics::SinusoidalReference;
-use dynamics::{DormandPrince, Helicopter, HelicopterParams, IntegratorSettings, Reference};
-use learning_controller::{
-    ControllerConfig, LearningController, MismatchFactors, Network, controller_model,
-};
+use dynamics::{DormandPrince, IntegratorSettings, Reference};
+use environments::environment::{Environment, nominal};
+use environments::{Helicopter, Model, believed_model, demo_factors};
+use learning_controller::{ControllerConfig, LearningController, Network};
 
 const H: f64 = 0.001;
 const STEPS: usize = 25_000;
@@ -60,14 +59,10 @@ fn closed_loop(learning: bool) -> Run {
         learning,
         ..ControllerConfig::helicopter_default()
     };
-    let model = controller_model(
-        &HelicopterParams::default(),
-        &MismatchFactors::original_scenario(),
-    )
-    .unwrap();
+    let model = believed_model::<Helicopter>(&nominal::<Helicopter>(), &demo_factors::<Helicopter>()).unwrap();
     let mut controller = LearningController::new(model, config, network).unwrap();
-    let plant = Helicopter::default();
-    let reference = SinusoidalReference::default();
+    let plant = Model::<Helicopter>::new(nominal::<Helicopter>());
+    let reference = Helicopter::reference();
     let mut integrator = DormandPrince::<4>::new(IntegratorSettings::default()).unwrap();
 
     let mut x = [0.0; 4];
@@ -301,7 +296,7 @@ fn check(which: &str, learning: bool) {
 
 /// The golden file of a scenario.
 fn golden_path(which: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("tests/data/golden_{which}.csv"))
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("tests/golden/golden_{which}.csv"))
 }
 
 /// The quantities of a row kept in the golden file, in its column order.

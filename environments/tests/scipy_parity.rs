@@ -9,7 +9,9 @@
 mod common;
 
 use common::{Csv, vectors_path};
-use dynamics::{DormandPrince, Helicopter, IntegratorSettings, Reference, SinusoidalReference};
+use dynamics::{DormandPrince, IntegratorSettings, Reference};
+use environments::environment::{Environment, nominal};
+use environments::{Helicopter, Model};
 
 /// Asserts `|got_i − want_i| ≤ rel·|want_i| + abs` for every component.
 fn assert_close<const N: usize>(got: [f64; N], want: [f64; N], rel: f64, abs: f64, what: &str) {
@@ -25,7 +27,7 @@ fn assert_close<const N: usize>(got: [f64; N], want: [f64; N], rel: f64, abs: f6
 fn derivative_matches_c4dynamics() {
     let csv = Csv::read(&vectors_path("dynamics_vectors.csv"));
     assert_eq!(csv.rows.len(), 1580);
-    let heli = Helicopter::default();
+    let heli = Model::<Helicopter>::new(nominal::<Helicopter>());
     for row in 0..csv.rows.len() {
         let x = csv.f64s(row, ["theta", "psi", "dtheta", "dpsi"]);
         let u = csv.f64s(row, ["Vp", "Vy"]);
@@ -40,7 +42,7 @@ fn derivative_matches_c4dynamics() {
 fn reference_matches_c4dynamics() {
     let csv = Csv::read(&vectors_path("reference_vectors.csv"));
     assert_eq!(csv.rows.len(), 1000);
-    let reference = SinusoidalReference::default();
+    let reference = Helicopter::reference();
     let (mut xd, mut dxd, mut ddxd) = ([0.0; 2], [0.0; 2], [0.0; 2]);
     for row in 0..csv.rows.len() {
         let t = csv.f64(row, "t");
@@ -64,7 +66,7 @@ fn reference_matches_c4dynamics() {
 #[test]
 fn rk45_calls_match_scipy() {
     let csv = Csv::read(&vectors_path("rk45_vectors.csv"));
-    let heli = Helicopter::default();
+    let heli = Model::<Helicopter>::new(nominal::<Helicopter>());
     let (mut closed_loop, mut with_rejections) = (0, 0);
     for row in 0..csv.rows.len() {
         let [t0, h, max_step] = csv.f64s(row, ["t0", "h", "max_step"]);

@@ -1,24 +1,22 @@
 //! Saving and restoring the helicopter controller (its committed state alone, or the whole
 //! controller through serde) reproduces the run bit for bit.
 
-use dynamics::{
-    DormandPrince, Helicopter, HelicopterParams, IntegratorSettings, Reference, SinusoidalReference,
-};
-use learning_controller::{
-    ControllerConfig, LearningController, MismatchFactors, Network, Outputs, controller_model,
-};
+use dynamics::{DormandPrince, IntegratorSettings, Reference};
+use environments::environment::{Environment, nominal};
+use environments::{Helicopter, Model, believed_model, demo_factors};
+use learning_controller::{ControllerConfig, LearningController, Network, Outputs};
 
 const H: f64 = 0.001;
 
 /// Runs samples `from..to` of the closed loop starting at plant state `x`; returns the outputs.
 fn run(
-    c: &mut LearningController<Helicopter>,
+    c: &mut LearningController<Model<Helicopter>>,
     x: &mut [f64; 4],
     from: usize,
     to: usize,
 ) -> Vec<Outputs> {
-    let plant = Helicopter::default();
-    let reference = SinusoidalReference::default();
+    let plant = Model::<Helicopter>::new(nominal::<Helicopter>());
+    let reference = Helicopter::reference();
     let mut integrator = DormandPrince::<4>::new(IntegratorSettings::default()).unwrap();
     let (mut xd, mut dxd, mut ddxd) = ([0.0; 2], [0.0; 2], [0.0; 2]);
     let mut outs = Vec::new();
@@ -51,11 +49,7 @@ fn state_and_whole_controller_round_trip_bit_exactly() {
         2,
     )
     .unwrap();
-    let model = controller_model(
-        &HelicopterParams::default(),
-        &MismatchFactors::original_scenario(),
-    )
-    .unwrap();
+    let model = believed_model::<Helicopter>(&nominal::<Helicopter>(), &demo_factors::<Helicopter>()).unwrap();
     let mut c = LearningController::new(model, config, network).unwrap();
     let mut x = [0.0; 4];
     run(&mut c, &mut x, 0, 500);
@@ -70,7 +64,7 @@ fn state_and_whole_controller_round_trip_bit_exactly() {
     let mut x2 = x_saved;
     assert_eq!(run(&mut c, &mut x2, 500, 1000), first);
 
-    let mut d: LearningController<Helicopter> = serde_json::from_str(&whole_json).unwrap();
+    let mut d: LearningController<Model<Helicopter>> = serde_json::from_str(&whole_json).unwrap();
     let mut x3 = x_saved;
     assert_eq!(run(&mut d, &mut x3, 500, 1000), first);
     assert_eq!(x3, x);
