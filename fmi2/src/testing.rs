@@ -23,7 +23,7 @@ pub fn profile_dir() -> PathBuf {
 /// An FMU made from the test build: `modelDescription.xml` = `xml`, the binary
 /// `target/<profile>/lib<lib_stem>.so` as `binaries/<platform>/<model_identifier>.so`, and
 /// `resources` in `resources/`. `crate_dir` is the FMU crate's manifest directory (its sources,
-/// with those of `fmi2` and `dynamics`, must not be newer than the library). Zipped into a temporary `.fmu` and opened with [`Fmu::open`],
+/// with those of the crates an FMU is built from, must not be newer than the library). Zipped into a temporary `.fmu` and opened with [`Fmu::open`],
 /// so it is extracted (and later removed) exactly like a shipped FMU.
 pub fn fmu_from_cdylib(
     crate_dir: &Path,
@@ -102,6 +102,10 @@ fn check_fresh(lib: &Path, crate_dir: &Path) -> Result<(), ImportError> {
     let mut stack: Vec<PathBuf> = vec![
         root.join("fmi2/src"),
         root.join("dynamics/src"),
+        root.join("controller/src"),
+        root.join("environments/src"),
+        root.join("fmu-plant/src"),
+        root.join("fmu-controller/src"),
         crate_dir.join("src"),
     ];
     while let Some(dir) = stack.pop() {

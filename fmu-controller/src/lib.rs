@@ -73,6 +73,10 @@ pub struct ControllerFmu<E: Environment> {
     visible: Visible,
     /// The reference `(xd, ẋd, ẍd)` at the visible sample (`3n`).
     reference_used: Vec<f64>,
+    /// Scratch for the reference of the sample being computed (`3n`): it becomes
+    /// `reference_used` only when the sample succeeds.
+    #[serde(skip)]
+    reference_next: Vec<f64>,
     /// The barrier warning was logged for the current violation episode.
     barrier_warned: bool,
 }
@@ -238,18 +242,20 @@ impl<E: Environment> ControllerFmu<E> {
         r
     }
 
-    /// The reference `(xd, ẋd, ẍd)` at `t`, written into `reference_used`.
+    /// The reference `(xd, ẋd, ẍd)` at `t`, written into `reference_next`.
     #[inline]
     fn update_reference(&mut self, t: f64) {
+        let n = E::POSITIONS.len();
+        // Restored states do not carry the scratch.
+        self.reference_next.resize(3 * n, 0.0);
         if self.reference == REFERENCE_EXTERNAL {
-            self.reference_used.copy_from_slice(&self.ext_ref);
+            self.reference_next.copy_from_slice(&self.ext_ref);
             return;
         }
         if self.generator.is_none() {
             self.generator = Some(self.generator());
         }
-        let n = E::POSITIONS.len();
-        let (xd, rest) = self.reference_used.split_at_mut(n);
+        let (xd, rest) = self.reference_next.split_at_mut(n);
         let (dxd, ddxd) = rest.split_at_mut(n);
         let generator = self.generator.as_ref().expect("built above");
         generator.sample(t, xd, dxd, ddxd);
@@ -274,13 +280,14 @@ impl<E: Environment> ControllerFmu<E> {
         }
         self.update_reference(t);
         let n = E::POSITIONS.len();
-        let (xd, rest) = self.reference_used.split_at(n);
+        let (xd, rest) = self.reference_next.split_at(n);
         let (dxd, ddxd) = rest.split_at(n);
         let c = self.controller.as_mut().expect("built above");
         let o = c
             .compute_with_interval(t, h, &self.x, xd, dxd, ddxd)
             .map_err(|e| ModelError::error(format!("at t = {t}: {e}")))?;
         self.visible.show(o);
+        std::mem::swap(&mut self.reference_used, &mut self.reference_next);
         Ok(())
     }
 
@@ -360,6 +367,7 @@ impl<E: Environment> Model for ControllerFmu<E> {
             interval: 0.0,
             visible: Visible::zeros(n, m),
             reference_used: vec![0.0; 3 * n],
+            reference_next: vec![0.0; 3 * n],
             barrier_warned: false,
         }
     }

@@ -2,9 +2,11 @@
 //! as an FMU): the sampling rule of docs/design.md §3, the interface of §4.2, parameter validation,
 //! FMU state, and the robustness contract of §4.
 
-use dynamics::{DormandPrince, Helicopter, HelicopterParams, IntegratorSettings};
+use dynamics::{DormandPrince, IntegratorSettings};
+use environments::environment::{Environment, nominal};
+use environments::{Helicopter, Model, believed_model, demo_factors};
 use fmi2::import::{ErrorStatus, Fmu, FmuInstance, Status};
-use learning_controller::fmu::fmi2_exports::meta;
+use helicopter_controller::fmi2_exports::meta;
 use std::path::{Path, PathBuf};
 
 const STATE: [&str; 4] = ["theta", "psi", "dtheta", "dpsi"];
@@ -21,14 +23,14 @@ const OUTPUTS: [&str; 9] = [
 ];
 
 fn network_file() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/data/reference/seed42_network.json")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/reference/seed42_network.json")
 }
 
 fn fmu() -> Fmu {
     let xml = meta().xml.to_str().unwrap();
     fmi2::testing::fmu_from_cdylib(
         Path::new(env!("CARGO_MANIFEST_DIR")),
-        "learning_controller",
+        "helicopter_controller",
         "LearningController",
         xml,
         &[&network_file()],
@@ -112,21 +114,19 @@ impl Controller {
 
 /// The nominal helicopter integrated in-process, one communication step at a time.
 struct Plant {
-    model: Helicopter,
+    model: Model<Helicopter>,
     x: [f64; 4],
 }
 
 impl Plant {
     fn new() -> Plant {
         Plant {
-            model: Helicopter {
-                params: HelicopterParams::default(),
-            },
+            model: Model::new(nominal::<Helicopter>()),
             x: [0.0; 4],
         }
     }
     fn step(&mut self, t: f64, h: f64, u: [f64; 2]) {
-        let m = self.model;
+        let m = &self.model;
         DormandPrince::<4>::new(IntegratorSettings::default())
             .unwrap()
             .integrate(|_, x| m.derivative(x, &u, &[0.0, 0.0]), t, &mut self.x, h)
@@ -388,15 +388,15 @@ fn without_a_new_sample_a_step_holds_and_learning_spans_the_whole_interval() {
     assert_eq!([o[0], o[1]], u7);
 }
 
-fn library_controller(learning: bool) -> learning_controller::LearningController<Helicopter> {
-    use learning_controller::{ControllerConfig, MismatchFactors, Network, controller_model};
+fn library_controller(
+    learning: bool,
+) -> learning_controller::LearningController<Model<Helicopter>> {
+    use learning_controller::{ControllerConfig, Network};
     let mut config = ControllerConfig::helicopter_default();
     config.learning = learning;
-    let model = controller_model(
-        &HelicopterParams::default(),
-        &MismatchFactors::original_scenario(),
-    )
-    .unwrap();
+    let model =
+        believed_model::<Helicopter>(&nominal::<Helicopter>(), &demo_factors::<Helicopter>())
+            .unwrap();
     let net = Network::from_json_file(network_file()).unwrap();
     learning_controller::LearningController::new(model, config, net).unwrap()
 }
@@ -404,17 +404,13 @@ fn library_controller(learning: bool) -> learning_controller::LearningController
 /// One committed library sample at `t` with learning interval `h` (the FMU passes the sum of
 /// the communication step sizes since the last sample).
 fn lib_step(
-    c: &mut learning_controller::LearningController<Helicopter>,
+    c: &mut learning_controller::LearningController<Model<Helicopter>>,
     t: f64,
     h: f64,
     x: &[f64; 4],
 ) -> [f64; 2] {
-    use dynamics::reference::{DEFAULT_OMEGA, DEFAULT_PSI_AMP, DEFAULT_THETA_AMP, Reference};
-    let r = dynamics::SinusoidalReference::helicopter(
-        DEFAULT_THETA_AMP,
-        DEFAULT_PSI_AMP,
-        DEFAULT_OMEGA,
-    );
+    use dynamics::reference::Reference;
+    let r = Helicopter::reference();
     let (mut xd, mut dxd, mut ddxd) = ([0.0; 2], [0.0; 2], [0.0; 2]);
     r.sample(t, &mut xd, &mut dxd, &mut ddxd);
     let u = c

@@ -7,7 +7,7 @@ use fmi2::testing::{CountingAllocator, allocations_on_this_thread};
 #[global_allocator]
 static GLOBAL: CountingAllocator = CountingAllocator;
 
-use learning_controller::fmu::fmi2_exports::*;
+use helicopter_controller::fmi2_exports::*;
 
 fn vr(name: &str) -> u32 {
     meta()

@@ -7,7 +7,7 @@
 use fmi2::testing::call_fuzz::{
     Report, Target, call_sequences, corrupted_states, state_round_trips,
 };
-use learning_controller::fmu::fmi2_exports::meta;
+use helicopter_controller::fmi2_exports::meta;
 use std::path::{Path, PathBuf};
 
 /// The cdylib of this test build, checked to be fresh.
@@ -16,14 +16,14 @@ fn library() -> PathBuf {
     drop(
         fmi2::testing::fmu_from_cdylib(
             Path::new(env!("CARGO_MANIFEST_DIR")),
-            "learning_controller",
+            "helicopter_controller",
             "LearningController",
             xml,
             &[],
         )
         .unwrap(),
     );
-    fmi2::testing::profile_dir().join("liblearning_controller.so")
+    fmi2::testing::profile_dir().join("libhelicopter_controller.so")
 }
 
 fn run(seed: u64, sequences: usize, calls: usize, trials: usize) -> Report {

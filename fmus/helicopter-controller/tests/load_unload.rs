@@ -3,13 +3,13 @@
 
 #![cfg(all(target_os = "linux", target_env = "gnu"))]
 
-use learning_controller::fmu::fmi2_exports::meta;
+use helicopter_controller::fmi2_exports::meta;
 
 #[test]
 fn a_thousand_load_unload_cycles_keep_the_heap_flat() {
     fmi2::testing::load_cycles::assert_reloads_keep_the_heap_flat(
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")),
-        "learning_controller",
+        "helicopter_controller",
         "LearningController",
         meta().xml.to_str().unwrap(),
         meta().guid(),

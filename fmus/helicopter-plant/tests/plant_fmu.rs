@@ -1,7 +1,9 @@
 //! HelicopterPlant through its C ABI and our importer (the cdylib of this test build, opened as
 //! an FMU): the contract of docs/design.md §4.1 and the robustness contract of §4.
 
-use dynamics::{DormandPrince, Helicopter, HelicopterParams, IntegratorSettings};
+use dynamics::{DormandPrince, IntegratorSettings};
+use environments::environment::nominal;
+use environments::{Helicopter, Model};
 use fmi2::import::{ErrorStatus, Fmu, FmuInstance, Status};
 use helicopter_plant::fmi2_exports::meta;
 use std::path::Path;
@@ -55,8 +57,8 @@ impl Plant {
 #[test]
 fn a_step_equals_the_model_integrated_in_process_bit_for_bit() {
     let mut p = Plant::new("plant");
-    p.set("theta", 0.1).unwrap();
-    p.set("dpsi", -0.2).unwrap();
+    p.set("theta_0", 0.1).unwrap();
+    p.set("dpsi_0", -0.2).unwrap();
     p.set("M", 1.1).unwrap();
     p.set("Dp", 0.02).unwrap();
     p.set("Vp", 2.5).unwrap();
@@ -64,13 +66,9 @@ fn a_step_equals_the_model_integrated_in_process_bit_for_bit() {
     p.set("tau_y", 0.001).unwrap();
     p.init();
 
-    let plant = Helicopter {
-        params: HelicopterParams {
-            m: 1.1,
-            dp: 0.02,
-            ..HelicopterParams::default()
-        },
-    };
+    let mut params = nominal::<Helicopter>();
+    (params[9], params[2]) = (1.1, 0.02); // M, Dp
+    let plant = Model::<Helicopter>::new(params);
     let mut x = [0.1, 0.0, 0.0, -0.2];
     let (u, tau) = ([2.5, -1.5], [0.0, 0.001]);
     let h = 0.002;
@@ -100,11 +98,19 @@ fn the_description_declares_the_interface_of_design_4_1() {
     let names: Vec<&str> = md.model_variables.iter().map(|v| v.name.as_str()).collect();
     for n in [
         "Vp", "Vy", "tau_p", "tau_y", "theta", "psi", "dtheta", "dpsi", "Jp", "Jy", "Dp", "Dy",
-        "Kpp", "Kpy", "Kyp", "Kyy", "Lcm", "M", "g", "max_step", "rtol", "atol",
+        "Kpp", "Kpy", "Kyp", "Kyy", "Lcm", "M", "g", "max_step", "rtol", "atol", "theta_0",
+        "psi_0", "dtheta_0", "dpsi_0",
     ] {
         assert!(names.contains(&n), "{n} missing");
     }
-    assert!(md.model_structure.initial_unknowns.is_empty());
+    // The states are calculated from the initial-state parameters `<state>_0`.
+    let initial: Vec<&str> = md
+        .model_structure
+        .initial_unknowns
+        .iter()
+        .map(|u| md.model_variables[u.index - 1].name.as_str())
+        .collect();
+    assert_eq!(initial, ["theta", "psi", "dtheta", "dpsi"]);
 }
 
 #[test]
@@ -143,7 +149,7 @@ fn bad_parameters_fail_initialization_naming_the_variable() {
         ("Jp", 0.0, "Jp"),
         ("max_step", 0.0, "max_step"),
         ("g", f64::NAN, "g"),
-        ("theta", f64::NAN, "theta"),
+        ("theta_0", f64::NAN, "theta"),
     ] {
         let inst = fmu.instantiate("bad", false).unwrap();
         let mut p = Plant {
@@ -299,7 +305,7 @@ fn a_deserialized_state_is_validated_like_initialization() {
     assert_eq!(err.status, ErrorStatus::Error);
     let text = err.to_string();
     assert!(
-        text.contains("helicopter parameter Jp = -1 must be > 0"),
+        text.contains("the state is invalid: Jp = -1 must be > 0"),
         "the message of exit-initialization: {text}"
     );
     // Unchanged: same outputs, and it steps on exactly as an instance that never saw the bytes.
@@ -321,6 +327,6 @@ fn a_deserialized_state_is_validated_like_initialization() {
     let err = p.inst.exit_initialization_mode().unwrap_err();
     assert!(
         err.to_string()
-            .contains("helicopter parameter Jp = -1 must be > 0")
+            .contains("Jp = -1 must be > 0")
     );
 }
