@@ -2,14 +2,14 @@
 //! `cargo xtask bench`, which also prints the end-to-end table).
 
 use criterion::{Criterion, black_box, criterion_group, criterion_main};
-use dynamics::reference::{DEFAULT_OMEGA, DEFAULT_PSI_AMP, DEFAULT_THETA_AMP, Reference};
-use dynamics::{
-    DormandPrince, Helicopter, HelicopterParams, IntegratorSettings, SinusoidalReference,
-};
+use dynamics::reference::Reference;
+use dynamics::{DormandPrince, IntegratorSettings};
+use environments::environment::{Environment, nominal};
+use environments::{Helicopter, Model};
 use nalgebra::DVector;
 
 fn reference_at(t: f64) -> ([f64; 2], [f64; 2], [f64; 2]) {
-    let r = SinusoidalReference::helicopter(DEFAULT_THETA_AMP, DEFAULT_PSI_AMP, DEFAULT_OMEGA);
+    let r = Helicopter::reference();
     let (mut a, mut b, mut c) = ([0.0; 2], [0.0; 2], [0.0; 2]);
     r.sample(t, &mut a, &mut b, &mut c);
     (a, b, c)
@@ -19,14 +19,16 @@ fn controller(c: &mut Criterion) {
     let x = [0.05, 0.2, 0.1, -0.3];
     let (xd, dxd, ddxd) = reference_at(0.5);
     // Control law only: the first sample does no learning update.
-    let mut first = bench::original_controller(true).unwrap();
+    let mut first =
+        bench::demo_controller::<Helicopter>(true, Some(&bench::seed42_network_path())).unwrap();
     c.bench_function("control law (first sample, no learning)", |b| {
         b.iter(|| {
             black_box(first.compute(0.0, black_box(&x), &xd, &dxd, &ddxd).unwrap());
         })
     });
     // Learning update + control law: a controller with one committed sample.
-    let mut ctl = bench::original_controller(true).unwrap();
+    let mut ctl =
+        bench::demo_controller::<Helicopter>(true, Some(&bench::seed42_network_path())).unwrap();
     ctl.compute(0.0, &[0.0; 4], &xd, &dxd, &ddxd).unwrap();
     ctl.commit().unwrap();
     c.bench_function("controller step (learning update + control law)", |b| {
@@ -56,7 +58,7 @@ fn controller(c: &mut Criterion) {
 }
 
 fn plant(c: &mut Criterion) {
-    let plant = Helicopter::new(HelicopterParams::default());
+    let plant = Model::<Helicopter>::new(nominal::<Helicopter>());
     let mut integrator = DormandPrince::<4>::new(IntegratorSettings::default()).unwrap();
     let u = [10.0, 30.0];
     c.bench_function("plant integration, one 1 ms step", |b| {

@@ -24,8 +24,8 @@ pub fn demo_controller<E: Environment>(
 ) -> anyhow::Result<LearningController<Model<E>>> {
     let mut config = E::controller();
     config.learning = learning;
-    let model = believed_model::<E>(&nominal::<E>(), &demo_factors::<E>())
-        .map_err(anyhow::Error::msg)?;
+    let model =
+        believed_model::<E>(&nominal::<E>(), &demo_factors::<E>()).map_err(anyhow::Error::msg)?;
     let network = match network_file {
         Some(path) => Network::from_json_file(path)?,
         None => Network::random(

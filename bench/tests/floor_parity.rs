@@ -14,7 +14,8 @@ fn floor_reproduces_the_reference_final_state() {
         .iter()
         .map(|v| v.as_f64().unwrap())
         .collect();
-    let run = bench::run_floor(true, 25_000, 1e-3).unwrap();
+    let net = bench::seed42_network_path();
+    let run = bench::run_floor::<environments::Helicopter>(true, Some(&net), 25_000, 1e-3).unwrap();
     for (got, want) in run.final_state.iter().zip(&want) {
         assert!((got - want).abs() <= 1e-12, "{got} vs {want}");
     }

@@ -62,7 +62,7 @@
 //! Measured against the platform's `f64::exp` (glibc 2.36, x86-64):
 //! - `accuracy_against_the_platform_exp` (about 200 000 arguments over `[−745, 710]`, the RBF
 //!   range, every binade, the special values): at most 1 ulp, 0.30 % of the results differ;
-//! - `accuracy_long` (`cargo test -p fmu-controller --lib --release -- --ignored accuracy_long`,
+//! - `accuracy_long` (`cargo test -p helicopter-controller --lib --release -- --ignored accuracy_long`,
 //!   10⁷ random arguments over `[−745, 710]` and a dense grid of 10⁷ over the RBF range
 //!   `[−60, 0]`): at most 1 ulp, 0.19 % (random) and 0.18 % (grid) of the results differ.
 //!
@@ -565,7 +565,7 @@ mod tests {
         assert!(differ * 100 < n, "{differ} of {n} differ"); // < 1 % (measured 0.30 %)
     }
 
-    /// `cargo test -p fmu-controller --lib --release -- --ignored accuracy_long --nocapture`
+    /// `cargo test -p helicopter-controller --lib --release -- --ignored accuracy_long --nocapture`
     #[test]
     #[ignore = "long: 10^7 arguments"]
     fn accuracy_long() {

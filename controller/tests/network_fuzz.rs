@@ -3,7 +3,7 @@
 //! they parse into a network whose shapes agree, or are refused with an error.
 //!
 //! Bounded runs here (a few hundred cases); the `#[ignore]`d `_long` variant runs 200,000:
-//! `cargo test --release -p fmu-controller --test network_fuzz -- --ignored`.
+//! `cargo test --release -p helicopter-controller --test network_fuzz -- --ignored`.
 
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};

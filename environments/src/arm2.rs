@@ -31,8 +31,7 @@ pub struct Arm2;
 
 impl Environment for Arm2 {
     const NAME: &'static str = "Arm2";
-    const DESCRIPTION: &'static str =
-        "2-link planar arm in a vertical plane with gravity, Coriolis terms, joint friction and a payload";
+    const DESCRIPTION: &'static str = "2-link planar arm in a vertical plane with gravity, Coriolis terms, joint friction and a payload";
     const PLANT_IDENTIFIER: &'static str = "Arm2Plant";
     const CONTROLLER_IDENTIFIER: &'static str = "Arm2LearningController";
     const POSITIONS: &'static [Quantity] = &[
@@ -54,10 +53,20 @@ impl Environment for Arm2 {
         Parameter::new("l2", "m", 0.3, "length of link 2 (elbow to tip)").positive(),
         Parameter::new("lc1", "m", 0.2, "shoulder to centre of mass of link 1").non_negative(),
         Parameter::new("lc2", "m", 0.15, "elbow to centre of mass of link 2").non_negative(),
-        Parameter::new("j1", "kg.m2", 0.02, "inertia of link 1 about its centre of mass")
-            .positive(),
-        Parameter::new("j2", "kg.m2", 0.0075, "inertia of link 2 about its centre of mass")
-            .positive(),
+        Parameter::new(
+            "j1",
+            "kg.m2",
+            0.02,
+            "inertia of link 1 about its centre of mass",
+        )
+        .positive(),
+        Parameter::new(
+            "j2",
+            "kg.m2",
+            0.0075,
+            "inertia of link 2 about its centre of mass",
+        )
+        .positive(),
         Parameter::new("b1", "N.m.s/rad", 0.2, "viscous friction of the shoulder").non_negative(),
         Parameter::new("b2", "N.m.s/rad", 0.1, "viscous friction of the elbow").non_negative(),
         Parameter::new("m_p", "kg", 0.5, "point payload at the tip of link 2").non_negative(),

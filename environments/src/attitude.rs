@@ -49,11 +49,15 @@ impl Environment for Attitude {
         Parameter::new("Jxx", "kg.m2", 0.0080, "moment of inertia about body x").positive(),
         Parameter::new("Jyy", "kg.m2", 0.0082, "moment of inertia about body y").positive(),
         Parameter::new("Jzz", "kg.m2", 0.0125, "moment of inertia about body z").positive(),
-        Parameter::new("Jxz", "kg.m2", 0.0006, "product of inertia (tensor entry -Jxz)"),
+        Parameter::new(
+            "Jxz",
+            "kg.m2",
+            0.0006,
+            "product of inertia (tensor entry -Jxz)",
+        ),
         Parameter::new("Dx", "N.m.s/rad", 0.004, "rotational damping about body x").non_negative(),
         Parameter::new("Dy", "N.m.s/rad", 0.004, "rotational damping about body y").non_negative(),
-        Parameter::new("Dz", "N.m.s/rad", 0.0025, "rotational damping about body z")
-            .non_negative(),
+        Parameter::new("Dz", "N.m.s/rad", 0.0025, "rotational damping about body z").non_negative(),
     ];
 
     type Params = [f64; 7];
@@ -80,11 +84,18 @@ impl Environment for Attitude {
         // a = ω̇(τ = 0) − d(W⁻¹)/dt·η̇, so that η̈ = W·(a + J⁻¹·τ).
         let ax = ixx * mx + ixz * mz + cp * dpitch * dyaw;
         let ay = iyy * my + sr * droll * dpitch - cr * cp * droll * dyaw + sr * sp * dpitch * dyaw;
-        let az = ixz * mx + izz * mz + cr * droll * dpitch + sr * cp * droll * dyaw
+        let az = ixz * mx
+            + izz * mz
+            + cr * droll * dpitch
+            + sr * cp * droll * dyaw
             + cr * sp * dpitch * dyaw;
         let sec = 1.0 / cp;
         let (w01, w02, w21, w22) = (sr * sp * sec, cr * sp * sec, sr * sec, cr * sec);
-        f.copy_from_slice(&[ax + w01 * ay + w02 * az, cr * ay - sr * az, w21 * ay + w22 * az]);
+        f.copy_from_slice(&[
+            ax + w01 * ay + w02 * az,
+            cr * ay - sr * az,
+            w21 * ay + w22 * az,
+        ]);
         g.copy_from_slice(&[
             ixx + w02 * ixz,
             w01 * iyy,

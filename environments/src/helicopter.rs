@@ -48,8 +48,13 @@ impl Environment for Helicopter {
         Parameter::new("Kpy", "N.m/V", 0.0021, "pitch torque from the yaw motor"),
         Parameter::new("Kyp", "N.m/V", -0.0027, "yaw torque from the pitch motor"),
         Parameter::new("Kyy", "N.m/V", 0.0014, "yaw torque from the yaw motor"),
-        Parameter::new("Lcm", "m", 0.0071, "distance of the centre of mass from the pivot")
-            .non_negative(),
+        Parameter::new(
+            "Lcm",
+            "m",
+            0.0071,
+            "distance of the centre of mass from the pivot",
+        )
+        .non_negative(),
         Parameter::new("M", "kg", 1.075, "mass of the moving body").positive(),
         Parameter::new("g", "m/s2", 9.81, "gravitational acceleration").non_negative(),
     ];
@@ -134,7 +139,9 @@ mod tests {
         let p = nominal::<Helicopter>();
         assert_eq!(
             p,
-            [0.0215, 0.0237, 0.0171, 0.232, 0.0015, 0.0021, -0.0027, 0.0014, 0.0071, 1.075, 9.81]
+            [
+                0.0215, 0.0237, 0.0171, 0.232, 0.0015, 0.0021, -0.0027, 0.0014, 0.0071, 1.075, 9.81
+            ]
         );
         check_parameters::<Helicopter>(&p, "").unwrap();
         check_parameters::<Helicopter>(&QUANSER, "").unwrap();

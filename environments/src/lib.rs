@@ -18,8 +18,8 @@ pub mod environment;
 pub mod helicopter;
 pub mod model;
 
-pub use environment::{Environment, Lower, Parameter, ParameterValues, Quantity};
 pub use arm2::Arm2;
 pub use attitude::Attitude;
+pub use environment::{Environment, Lower, Parameter, ParameterValues, Quantity};
 pub use helicopter::Helicopter;
 pub use model::{Model, believed_model, demo_factors};

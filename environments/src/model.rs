@@ -146,7 +146,13 @@ impl<E: Environment> ControlAffine for Model<E> {
     /// If `x` does not have `2n` components, `f` `n`, or `g` is not `n × m`.
     fn drift_and_input_matrix(&self, x: &DVector<f64>, f: &mut DVector<f64>, g: &mut DMatrix<f64>) {
         let b = &mut *self.buffers.borrow_mut();
-        E::dynamics(&self.params, x.as_slice(), f.as_mut_slice(), &mut b.g, &mut b.gd);
+        E::dynamics(
+            &self.params,
+            x.as_slice(),
+            f.as_mut_slice(),
+            &mut b.g,
+            &mut b.gd,
+        );
         let m = E::INPUTS.len();
         for (i, row) in b.g.chunks_exact(m).enumerate() {
             for (j, v) in row.iter().enumerate() {

@@ -15,15 +15,21 @@ fn demo_run<E: Environment>(learning: bool, network: Option<Network>) -> (Vec<f6
     config.learning = learning;
     let n = E::POSITIONS.len();
     let network = network.unwrap_or_else(|| {
-        Network::random(42, config.nc, config.na, &config.critic_bounds, &config.actor_bounds, n)
-            .unwrap()
+        Network::random(
+            42,
+            config.nc,
+            config.na,
+            &config.critic_bounds,
+            &config.actor_bounds,
+            n,
+        )
+        .unwrap()
     });
     let model = believed_model::<E>(&nominal::<E>(), &demo_factors::<E>()).unwrap();
     let mut controller = LearningController::new(model, config, network).unwrap();
     let plant = Model::<E>::new(nominal::<E>());
     let mut integrator =
-        <E::State as StateArray>::Integrator::with_settings(IntegratorSettings::default())
-            .unwrap();
+        <E::State as StateArray>::Integrator::with_settings(IntegratorSettings::default()).unwrap();
     let reference = E::reference();
     let (mut xd, mut dxd, mut ddxd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     let d = vec![0.0; E::DISTURBANCES.len()];
@@ -34,9 +40,7 @@ fn demo_run<E: Environment>(learning: bool, network: Option<Network>) -> (Vec<f6
     for k in 0..=steps {
         let t = k as f64 * h;
         reference.sample(t, &mut xd, &mut dxd, &mut ddxd);
-        let out = controller
-            .compute(t, x.as_ref(), &xd, &dxd, &ddxd)
-            .unwrap();
+        let out = controller.compute(t, x.as_ref(), &xd, &dxd, &ddxd).unwrap();
         barrier |= out.barrier_reached;
         for (s, z) in sum_sq.iter_mut().zip(out.z1.iter()) {
             *s += z * z;
@@ -44,7 +48,9 @@ fn demo_run<E: Environment>(learning: bool, network: Option<Network>) -> (Vec<f6
         let u = out.u.as_slice().to_vec();
         controller.commit().unwrap();
         if k < steps {
-            plant.integrate(&mut integrator, t, &mut x, &u, &d, h).unwrap();
+            plant
+                .integrate(&mut integrator, t, &mut x, &u, &d, h)
+                .unwrap();
         }
     }
     let rms = sum_sq
@@ -58,15 +64,33 @@ fn assert_learning_wins<E: Environment>(network: Option<Network>) {
     let (on, barrier_on) = demo_run::<E>(true, network.clone());
     let (off, _) = demo_run::<E>(false, network);
     for (q, (on, off)) in E::POSITIONS.iter().zip(on.iter().zip(&off)) {
-        eprintln!("{} {}: RMS error off {off:.3e}, on {on:.3e}, ratio {:.1}", E::NAME, q.name, off / on);
-        assert!(off / on >= 3.0, "{}: learning cuts the {} error only {:.2}×", E::NAME, q.name, off / on);
+        eprintln!(
+            "{} {}: RMS error off {off:.3e}, on {on:.3e}, ratio {:.1}",
+            E::NAME,
+            q.name,
+            off / on
+        );
+        assert!(
+            off / on >= 3.0,
+            "{}: learning cuts the {} error only {:.2}×",
+            E::NAME,
+            q.name,
+            off / on
+        );
     }
-    assert!(!barrier_on, "{}: the error reached the barrier with learning on", E::NAME);
+    assert!(
+        !barrier_on,
+        "{}: the error reached the barrier with learning on",
+        E::NAME
+    );
 }
 
 #[test]
 fn helicopter_learning_wins_threefold() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/data/reference/seed42_network.json");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../tests/data/reference/seed42_network.json"
+    );
     assert_learning_wins::<Helicopter>(Some(Network::from_json_file(path).unwrap()));
 }
 

@@ -37,7 +37,9 @@ fn a_closed_loop_step_does_not_allocate() {
         2,
     )
     .unwrap();
-    let model = believed_model::<Helicopter>(&nominal::<Helicopter>(), &demo_factors::<Helicopter>()).unwrap();
+    let model =
+        believed_model::<Helicopter>(&nominal::<Helicopter>(), &demo_factors::<Helicopter>())
+            .unwrap();
     let mut controller = LearningController::new(model, config, network).unwrap();
     let plant = Model::<Helicopter>::new(nominal::<Helicopter>());
     let reference = Helicopter::reference();

@@ -59,7 +59,9 @@ fn closed_loop(learning: bool) -> Run {
         learning,
         ..ControllerConfig::helicopter_default()
     };
-    let model = believed_model::<Helicopter>(&nominal::<Helicopter>(), &demo_factors::<Helicopter>()).unwrap();
+    let model =
+        believed_model::<Helicopter>(&nominal::<Helicopter>(), &demo_factors::<Helicopter>())
+            .unwrap();
     let mut controller = LearningController::new(model, config, network).unwrap();
     let plant = Model::<Helicopter>::new(nominal::<Helicopter>());
     let reference = Helicopter::reference();

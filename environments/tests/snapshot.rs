@@ -49,7 +49,9 @@ fn state_and_whole_controller_round_trip_bit_exactly() {
         2,
     )
     .unwrap();
-    let model = believed_model::<Helicopter>(&nominal::<Helicopter>(), &demo_factors::<Helicopter>()).unwrap();
+    let model =
+        believed_model::<Helicopter>(&nominal::<Helicopter>(), &demo_factors::<Helicopter>())
+            .unwrap();
     let mut c = LearningController::new(model, config, network).unwrap();
     let mut x = [0.0; 4];
     run(&mut c, &mut x, 0, 500);

@@ -205,7 +205,9 @@ impl<E: Environment> ControllerFmu<E> {
                 self.reference
             )));
         }
-        let named = E::POSITIONS.iter().zip(self.ref_amp.iter().zip(&self.ref_offset));
+        let named = E::POSITIONS
+            .iter()
+            .zip(self.ref_amp.iter().zip(&self.ref_offset));
         for (q, (amp, offset)) in named {
             for (what, v) in [("amp", amp), ("offset", offset)] {
                 if !v.is_finite() {
@@ -355,7 +357,11 @@ impl<E: Environment> Model for ControllerFmu<E> {
             beliefs: nominal::<E>(),
             mismatch: ones,
             reference: REFERENCE_INTERNAL,
-            ref_amp: reference.channels().iter().map(Channel::amplitude).collect(),
+            ref_amp: reference
+                .channels()
+                .iter()
+                .map(Channel::amplitude)
+                .collect(),
             ref_offset: reference.channels().iter().map(|c| c.offset).collect(),
             ref_omega: reference.omega(),
             x: vec![0.0; 2 * n],

@@ -83,7 +83,11 @@ pub(crate) fn table<E: Environment>() -> Vec<V<E>> {
             );
         }
     }
-    let all_inputs: Vec<String> = names.iter().cloned().chain(reference_inputs.clone()).collect();
+    let all_inputs: Vec<String> = names
+        .iter()
+        .cloned()
+        .chain(reference_inputs.clone())
+        .collect();
 
     // Outputs: the inputs the controller drives, then what it learned, then the reference used.
     for (j, q) in E::INPUTS.iter().enumerate() {
@@ -130,7 +134,10 @@ pub(crate) fn table<E: Environment>() -> Vec<V<E>> {
                 m.reference_used[i]
             })
             .unit(q.unit)
-            .describe(format!("Reference of the {} used at this sample", q.description))
+            .describe(format!(
+                "Reference of the {} used at this sample",
+                q.description
+            ))
             .depends_on(reference_inputs.clone()),
         );
     }

@@ -13,9 +13,7 @@
 
 use dynamics::IntegratorSettings;
 use dynamics::integrator::{Integrate, StateArray};
-use environments::environment::{
-    Environment, check_parameters, nominal, state_names, state_units,
-};
+use environments::environment::{Environment, check_parameters, nominal, state_names, state_units};
 use environments::model::Model as PlantModel;
 use fmi2::model_description::DefaultExperiment;
 use fmi2::slave::{Context, Model, ModelError, ModelInfo, Variable};
@@ -116,10 +114,9 @@ impl<E: Environment> PlantFmu<E> {
 
     fn stepper(&mut self) -> Result<&mut Stepper<E>, ModelError> {
         if self.stepper.is_none() {
-            let integrator = <E::State as StateArray>::Integrator::with_settings(
-                self.settings.integrator(),
-            )
-            .map_err(|e| ModelError::error(e.to_string()))?;
+            let integrator =
+                <E::State as StateArray>::Integrator::with_settings(self.settings.integrator())
+                    .map_err(|e| ModelError::error(e.to_string()))?;
             self.stepper = Some(Stepper {
                 model: PlantModel::new(self.params),
                 integrator,
@@ -238,10 +235,18 @@ impl<E: Environment> Model for PlantFmu<E> {
             )
             .unit("s")
             .describe("Longest internal integration step"),
-            parameter("rtol", |m: &Self| m.settings.rtol, |m, x| m.settings.rtol = x)
-                .describe("Relative tolerance of the integrator"),
-            parameter("atol", |m: &Self| m.settings.atol, |m, x| m.settings.atol = x)
-                .describe("Absolute tolerance of the integrator"),
+            parameter(
+                "rtol",
+                |m: &Self| m.settings.rtol,
+                |m, x| m.settings.rtol = x,
+            )
+            .describe("Relative tolerance of the integrator"),
+            parameter(
+                "atol",
+                |m: &Self| m.settings.atol,
+                |m, x| m.settings.atol = x,
+            )
+            .describe("Absolute tolerance of the integrator"),
             Variable::integer_parameter(
                 "max_internal_steps",
                 |m: &Self| m.settings.max_internal_steps,

@@ -1,6 +1,6 @@
 """The plant FMU under fmpy against the same model integrated in-process by Rust.
 
-`fmu-plant/examples/open_loop.rs` integrates the helicopter exactly as the FMU's `fmi2DoStep`
+`fmus/helicopter-plant/examples/open_loop.rs` integrates the helicopter exactly as the FMU's `fmi2DoStep`
 does (one `DormandPrince::<4>::integrate` per communication step, t_k = k·h), so the two agree to
 rounding: fmpy's communication step sizes are (k+1)·h − k·h, which differ from h by an ulp or so.
 """

@@ -87,7 +87,13 @@ pub struct FmuCrate {
 /// `fmus/`, one per FMU), found with `cargo metadata`, sorted by model identifier.
 pub fn fmu_crates() -> Result<Vec<FmuCrate>> {
     let out = cargo()
-        .args(["metadata", "--no-deps", "--format-version", "1", "--offline"])
+        .args([
+            "metadata",
+            "--no-deps",
+            "--format-version",
+            "1",
+            "--offline",
+        ])
         .output()
         .context("cannot run cargo metadata")?;
     if !out.status.success() {
@@ -107,7 +113,11 @@ pub fn fmu_crates() -> Result<Vec<FmuCrate>> {
             .as_array()
             .into_iter()
             .flatten()
-            .find(|t| t["kind"].as_array().is_some_and(|k| k.iter().any(|k| k == "cdylib")))
+            .find(|t| {
+                t["kind"]
+                    .as_array()
+                    .is_some_and(|k| k.iter().any(|k| k == "cdylib"))
+            })
             .and_then(|t| t["name"].as_str())
             .with_context(|| format!("{package}: [package.metadata.fmu] but no cdylib target"))?
             .replace('-', "_");

@@ -480,7 +480,12 @@ impl<M: Model> Instance<M> {
             // SAFETY: the search above found every `vr` in bounds of `setters` with a setter
             // there; `setters` is a `'static` table nothing can change in between. (Looking
             // again would cost a bounds check and a `None` test per value, on every step.)
-            let set = unsafe { setters.get_unchecked(*vr as usize).as_ref().unwrap_unchecked() };
+            let set = unsafe {
+                setters
+                    .get_unchecked(*vr as usize)
+                    .as_ref()
+                    .unwrap_unchecked()
+            };
             set(&mut self.model, *value);
         }
         Ok(worst)

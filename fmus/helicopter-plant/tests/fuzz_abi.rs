@@ -1,7 +1,7 @@
 //! Randomized FMI call sequences, FMU state round trips and corrupted states through the C ABI
 //! of the plant's binary (docs/design.md §4, robustness contract; issue 15). Bounded here (a
 //! fixed seed, a few thousand calls); the `#[ignore]`d long runs take other seeds and many
-//! more calls: `cargo xtask test --long` (or `cargo test -p fmu-plant --test fuzz_abi --
+//! more calls: `cargo xtask test --long` (or `cargo test -p helicopter-plant --test fuzz_abi --
 //! --ignored`).
 
 use fmi2::testing::call_fuzz::{

@@ -325,8 +325,5 @@ fn a_deserialized_state_is_validated_like_initialization() {
     p.inst.set_fmu_state(&s).unwrap();
     p.inst.enter_initialization_mode().unwrap();
     let err = p.inst.exit_initialization_mode().unwrap_err();
-    assert!(
-        err.to_string()
-            .contains("Jp = -1 must be > 0")
-    );
+    assert!(err.to_string().contains("Jp = -1 must be > 0"));
 }
