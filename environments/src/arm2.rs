@@ -126,3 +126,223 @@ impl Environment for Arm2 {
         &[("m1", 0.8), ("m2", 0.8), ("m_p", 0.0)]
     }
 }
+
+#[cfg(test)]
+mod tests {
+    //! The arm's equations against its mechanics: the kinetic and potential energy are written
+    //! here from the link geometry (positions of the centres of mass and the payload), not from
+    //! `M(q)`, so the tests check the definition rather than restate it.
+
+    use super::*;
+    use crate::environment::{check_parameters, nominal};
+    use crate::model::{Model, believed_model, demo_factors};
+    use dynamics::{DormandPrince, IntegratorSettings};
+    use nalgebra::Matrix2;
+
+    /// Index of `m_p`, `b1`, `b2`, `j1` in the parameter table.
+    const M_P: usize = 10;
+    const B1: usize = 8;
+    const B2: usize = 9;
+    const J1: usize = 6;
+
+    fn eval(p: &[f64; 12], x: &[f64; 4]) -> ([f64; 2], [f64; 4], [f64; 4]) {
+        let (mut f, mut g, mut gd) = ([0.0; 2], [0.0; 4], [0.0; 4]);
+        Arm2::dynamics(p, x, &mut f, &mut g, &mut gd);
+        (f, g, gd)
+    }
+
+    /// Kinetic energy from the bodies' motion: link 1 rotating about the shoulder, link 2's
+    /// centre of mass and the payload moving with the elbow and the tip, link 2 rotating at
+    /// q̇1 + q̇2.
+    fn kinetic(p: &[f64; 12], x: &[f64; 4]) -> f64 {
+        let [m1, m2, l1, l2, lc1, lc2, j1, j2, _, _, m_p, _] = *p;
+        let (q1, q2, dq1, dq2) = (x[0], x[1], x[2], x[3]);
+        let (dq12, q12) = (dq1 + dq2, q1 + q2);
+        // Velocity of a point at distance r along link 2 (from the elbow).
+        let speed2 = |r: f64| {
+            let vx = -l1 * q1.sin() * dq1 - r * q12.sin() * dq12;
+            let vy = l1 * q1.cos() * dq1 + r * q12.cos() * dq12;
+            vx * vx + vy * vy
+        };
+        0.5 * (j1 + m1 * lc1 * lc1) * dq1 * dq1
+            + 0.5 * m2 * speed2(lc2)
+            + 0.5 * j2 * dq12 * dq12
+            + 0.5 * m_p * speed2(l2)
+    }
+
+    /// Potential energy from the heights above the shoulder (q1 from the horizontal).
+    fn potential(p: &[f64; 12], q: [f64; 2]) -> f64 {
+        let [m1, m2, l1, l2, lc1, lc2, _, _, _, _, m_p, gravity] = *p;
+        let height = |r1: f64, r2: f64| r1 * q[0].sin() + r2 * (q[0] + q[1]).sin();
+        gravity * (m1 * height(lc1, 0.0) + m2 * height(l1, lc2) + m_p * height(l1, l2))
+    }
+
+    fn energy(p: &[f64; 12], x: &[f64; 4]) -> f64 {
+        kinetic(p, x) + potential(p, [x[0], x[1]])
+    }
+
+    /// The mass matrix read off the kinetic energy T = ½·q̇ᵀ·M·q̇ (polarisation).
+    fn mass_matrix(p: &[f64; 12], q: [f64; 2]) -> [[f64; 2]; 2] {
+        let t = |dq1: f64, dq2: f64| kinetic(p, &[q[0], q[1], dq1, dq2]);
+        let (m11, m22) = (2.0 * t(1.0, 0.0), 2.0 * t(0.0, 1.0));
+        let m12 = t(1.0, 1.0) - t(1.0, 0.0) - t(0.0, 1.0);
+        [[m11, m12], [m12, m22]]
+    }
+
+    /// Without friction and input the arm swings freely under gravity and conserves
+    /// ½·q̇ᵀ·M·q̇ + V(q): checks the Coriolis/centrifugal terms against the gravity terms and
+    /// the mass matrix. 5 s from rest at q = (0.3, 0.8) with rtol 1e-10, atol 1e-12: the drift
+    /// stays below 1e-9 of the energy scale, the largest kinetic energy (~17 J; measured drift
+    /// 7e-10 J).
+    #[test]
+    fn free_swing_conserves_energy() {
+        let mut p = nominal::<Arm2>();
+        p[B1] = 0.0;
+        p[B2] = 0.0;
+        let model = Model::<Arm2>::new(p);
+        let settings = IntegratorSettings {
+            rtol: 1e-10,
+            atol: 1e-12,
+            ..IntegratorSettings::default()
+        };
+        let mut integrator = DormandPrince::<4>::new(settings).unwrap();
+        let mut x = [0.3, 0.8, 0.0, 0.0];
+        let e0 = energy(&p, &x);
+        let (mut drift, mut most_kinetic) = (0.0f64, 0.0f64);
+        let h = 0.001;
+        for k in 0..5000 {
+            let t = k as f64 * h;
+            model
+                .integrate(&mut integrator, t, &mut x, &[0.0; 2], &[0.0; 2], h)
+                .unwrap();
+            drift = drift.max((energy(&p, &x) - e0).abs());
+            most_kinetic = most_kinetic.max(kinetic(&p, &x));
+        }
+        // The swing is real: most of the potential energy turns kinetic at times.
+        assert!(
+            most_kinetic > 5.0,
+            "largest kinetic energy {most_kinetic} J"
+        );
+        assert!(drift < 1e-9 * most_kinetic, "energy drift {drift} J");
+    }
+
+    /// With friction, torques and disturbance torques the power balance holds at any state:
+    /// dE/dt = q̇·(τ + τ_d) − b1·q̇1² − b2·q̇2² (checks F, G, Gd and the friction's sign).
+    /// dE/dt is a central difference of E along ẋ (step 1e-6; tolerance 1e-8 W against
+    /// powers of a few W, measured errors ≤ 1.5e-9 W).
+    #[test]
+    fn power_balance_holds_with_friction_and_torques() {
+        let p = nominal::<Arm2>();
+        let model = Model::<Arm2>::new(p);
+        let (u, d) = ([1.5, -0.7], [0.4, 0.3]);
+        for x in [
+            [0.3, 0.8, 1.2, -0.9],
+            [-1.0, -2.0, -0.5, 2.0],
+            [2.5, 3.0, 3.0, 1.0],
+        ] {
+            let dx = model.derivative(&x, &u, &d);
+            let s = 1e-6;
+            let along = |s: f64| std::array::from_fn(|i| x[i] + s * dx[i]);
+            let de_dt = (energy(&p, &along(s)) - energy(&p, &along(-s))) / (2.0 * s);
+            let (dq1, dq2) = (x[2], x[3]);
+            let want =
+                dq1 * (u[0] + d[0]) + dq2 * (u[1] + d[1]) - p[B1] * dq1 * dq1 - p[B2] * dq2 * dq2;
+            assert!(
+                (de_dt - want).abs() < 1e-8,
+                "at {x:?}: dE/dt {de_dt} W vs {want} W"
+            );
+        }
+    }
+
+    /// G = Gd = M⁻¹ for the mass matrix of the kinetic energy: M·G = I to 1e-12 at elbow
+    /// angles from folded to stretched, with and without the payload.
+    #[test]
+    fn input_matrix_is_the_inverse_mass_matrix() {
+        let mut p = nominal::<Arm2>();
+        for m_p in [0.5, 0.0] {
+            p[M_P] = m_p;
+            for q2 in [-2.0, 0.0, 0.7, 3.1] {
+                let x = [0.4, q2, 0.3, -0.2];
+                let (_, g, gd) = eval(&p, &x);
+                let [[m11, m12], [m21, m22]] = mass_matrix(&p, [x[0], x[1]]);
+                let mg = Matrix2::new(m11, m12, m21, m22) * Matrix2::new(g[0], g[1], g[2], g[3]);
+                let error = (mg - Matrix2::identity()).amax();
+                assert!(error < 1e-12, "m_p {m_p}, q2 {q2}: M·G = {mg}");
+                assert_eq!(g, gd);
+            }
+        }
+    }
+
+    /// Hand computation at q = (0, π/2), q̇ = (1, −1), nominal parameters (cos q2 ≈ 6e-17):
+    ///   moment2 = 1·0.15 + 0.5·0.3 = 0.3,  a1 = 0.02 + 1.5·0.2² + 1.5·0.4² = 0.32,
+    ///   a2 = 0.0075 + 0.15² + 0.5·0.3² = 0.075,  a3 = 0.4·0.3 = 0.12
+    ///   M = [[0.395, 0.075], [0.075, 0.075]],  det M = 0.024
+    ///   n1 = −0.12·(2 − 1)·(−1) + 0.2·1 + 9.81·(0.3 + 1.5·0.4) = 9.149
+    ///   n2 = 0.12·1 + 0.1·(−1) + 0 = 0.02
+    ///   M⁻¹ = [[3.125, −3.125], [−3.125, 16.4583…]],  F = −M⁻¹·n = [−28.528125, 28.2614583…]
+    #[test]
+    fn dynamics_match_hand_computation() {
+        let x = [0.0, std::f64::consts::FRAC_PI_2, 1.0, -1.0];
+        let (f, g, _) = eval(&nominal::<Arm2>(), &x);
+        let close = |got: f64, want: f64| (got - want).abs() <= 1e-12 * want.abs();
+        assert!(close(f[0], -28.528125), "{}", f[0]);
+        assert!(close(f[1], 28.261458333333333), "{}", f[1]);
+        let want = [3.125, -3.125, -3.125, 16.458333333333333];
+        for (k, (got, want)) in g.iter().zip(want).enumerate() {
+            assert!(close(*got, want), "G[{k}] = {got}");
+        }
+    }
+
+    /// The table's ranges: nominal values pass, a zero length or a negative mass is refused by
+    /// name.
+    #[test]
+    fn parameter_ranges_name_the_variable() {
+        let mut p = nominal::<Arm2>();
+        check_parameters::<Arm2>(&p, "").unwrap();
+        p[2] = 0.0;
+        assert_eq!(
+            check_parameters::<Arm2>(&p, "").unwrap_err(),
+            "l1 = 0 must be > 0"
+        );
+        p[2] = 0.4;
+        p[M_P] = -0.1;
+        assert_eq!(
+            check_parameters::<Arm2>(&p, "model.").unwrap_err(),
+            "model.m_p = -0.1 must be >= 0"
+        );
+    }
+
+    /// The demo belief (links 20 % light, no payload) is accepted, has m_p = 0 and a mass
+    /// matrix that stays positive definite (G symmetric with positive pivots) at every elbow
+    /// angle; a negative factor and a zero inertia are refused by name.
+    #[test]
+    fn believed_model_may_ignore_the_payload() {
+        let p = nominal::<Arm2>();
+        let model = believed_model::<Arm2>(&p, &demo_factors::<Arm2>()).unwrap();
+        let belief = *model.params();
+        assert_eq!(belief[M_P], 0.0);
+        assert_eq!([belief[0], belief[1]], [1.5 * 0.8, 0.8]);
+        for k in 0..=64 {
+            let q2 = -std::f64::consts::PI + k as f64 * std::f64::consts::PI / 32.0;
+            let (_, g, _) = eval(&belief, &[0.0, q2, 0.0, 0.0]);
+            assert_eq!(g[1], g[2]);
+            assert!(
+                g[0] > 0.0 && g[0] * g[3] - g[1] * g[2] > 0.0,
+                "q2 {q2}: G {g:?}"
+            );
+        }
+
+        let mut factors = demo_factors::<Arm2>();
+        factors[M_P] = -0.5;
+        assert_eq!(
+            believed_model::<Arm2>(&p, &factors).unwrap_err(),
+            "mismatch.m_p = -0.5 must be finite and >= 0"
+        );
+        factors[M_P] = 0.0;
+        factors[J1] = 0.0;
+        assert_eq!(
+            believed_model::<Arm2>(&p, &factors).unwrap_err(),
+            "model.j1·mismatch.j1 = 0 must be > 0"
+        );
+    }
+}

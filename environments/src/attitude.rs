@@ -184,3 +184,245 @@ impl Environment for Attitude {
         ))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    //! The attitude equations against rigid-body mechanics: the rotation matrix comes from
+    //! nalgebra's elementary rotations, the body rates from W⁻¹(η) (itself checked against the
+    //! rotation matrix), and the dynamics from Euler's equations written here.
+
+    use super::*;
+    use crate::environment::{check_parameters, nominal};
+    use crate::model::{Model, believed_model, demo_factors};
+    use dynamics::{DormandPrince, IntegratorSettings};
+    use nalgebra::{Matrix3, Rotation3, Vector3};
+
+    /// Index of `Jxx`, `Jxz`, `Dx`, `Dz` in the parameter table.
+    const JXX: usize = 0;
+    const JXZ: usize = 3;
+    const DX: usize = 4;
+    const DZ: usize = 6;
+
+    /// Body to inertial: R = Rz(yaw)·Ry(pitch)·Rx(roll).
+    fn rotation(eta: [f64; 3]) -> Matrix3<f64> {
+        let about = |axis, angle| Rotation3::from_axis_angle(&axis, angle).into_inner();
+        about(Vector3::z_axis(), eta[2])
+            * about(Vector3::y_axis(), eta[1])
+            * about(Vector3::x_axis(), eta[0])
+    }
+
+    /// ω = W⁻¹(η)·η̇ for ZYX Euler angles.
+    fn body_rates(eta: [f64; 3], deta: [f64; 3]) -> Vector3<f64> {
+        let (sr, cr) = eta[0].sin_cos();
+        let (sp, cp) = eta[1].sin_cos();
+        Vector3::new(
+            deta[0] - sp * deta[2],
+            cr * deta[1] + sr * cp * deta[2],
+            -sr * deta[1] + cr * cp * deta[2],
+        )
+    }
+
+    fn inertia(p: &[f64; 7]) -> Matrix3<f64> {
+        let [jxx, jyy, jzz, jxz, ..] = *p;
+        Matrix3::new(jxx, 0.0, -jxz, 0.0, jyy, 0.0, -jxz, 0.0, jzz)
+    }
+
+    fn split(y: &[f64; 6]) -> ([f64; 3], [f64; 3]) {
+        ([y[0], y[1], y[2]], [y[3], y[4], y[5]])
+    }
+
+    /// The helpers agree with each other: Rᵀ·Ṙ = [ω]× (Ṙ by central differences, step 1e-6;
+    /// tolerance 1e-9), so the tests below measure ω and R consistently.
+    #[test]
+    fn body_rates_are_those_of_the_rotation_matrix() {
+        for y in [
+            [0.3, -0.4, 1.0, 0.8, -0.5, 1.2],
+            [-2.0, 1.2, -3.0, -1.0, 2.0, 0.5],
+        ] {
+            let (eta, deta) = split(&y);
+            let s = 1e-6;
+            let at = |s: f64| rotation(std::array::from_fn(|i| eta[i] + s * deta[i]));
+            let skew = rotation(eta).transpose() * (at(s) - at(-s)) / (2.0 * s);
+            let w = body_rates(eta, deta);
+            let want = w.cross_matrix();
+            assert!((skew - want).amax() < 1e-9, "at {y:?}: {skew} vs {want}");
+        }
+    }
+
+    /// Torque-free (no input, no damping, Jxz present) the body tumbles while its inertial
+    /// angular momentum R·J·ω and kinetic energy ½·ωᵀ·J·ω stay constant: checks F's
+    /// gyroscopic and kinematic terms. 2 s with rtol 1e-10, atol 1e-12: both to 1e-11
+    /// relative (measured: below 1e-14).
+    #[test]
+    fn torque_free_motion_conserves_momentum_and_energy() {
+        let mut p = nominal::<Attitude>();
+        p[DX..=DZ].fill(0.0);
+        let model = Model::<Attitude>::new(p);
+        let j = inertia(&p);
+        let invariants = |y: &[f64; 6]| {
+            let (eta, deta) = split(y);
+            let w = body_rates(eta, deta);
+            (rotation(eta) * j * w, 0.5 * w.dot(&(j * w)), w)
+        };
+        let settings = IntegratorSettings {
+            rtol: 1e-10,
+            atol: 1e-12,
+            ..IntegratorSettings::default()
+        };
+        let mut integrator = DormandPrince::<6>::new(settings).unwrap();
+        let mut y = [0.3, -0.4, 1.0, 0.8, -0.5, 1.2];
+        let (l0, e0, w0) = invariants(&y);
+        let (mut l_drift, mut e_drift, mut w_change) = (0.0f64, 0.0f64, 0.0f64);
+        let h = 0.001;
+        for k in 0..2000 {
+            let t = k as f64 * h;
+            model
+                .integrate(&mut integrator, t, &mut y, &[0.0; 3], &[0.0; 3], h)
+                .unwrap();
+            let (l, e, w) = invariants(&y);
+            l_drift = l_drift.max((l - l0).norm());
+            e_drift = e_drift.max((e - e0).abs());
+            w_change = w_change.max((w - w0).norm());
+            assert!(y[1].abs() < 1.4, "pitch {} near the singularity", y[1]);
+        }
+        // The gyroscopic terms act: the body rates move by a good fraction of |ω|.
+        assert!(w_change > 0.1 * w0.norm(), "ω changed by {w_change}");
+        assert!(
+            l_drift < 1e-11 * l0.norm(),
+            "momentum drift {l_drift} of {}",
+            l0.norm()
+        );
+        assert!(e_drift < 1e-11 * e0, "energy drift {e_drift} of {e0}");
+    }
+
+    /// η̈ from the model with torques, disturbance torques, damping and Jxz agrees with
+    /// Euler's equations J·ω̇ = τ + τ_ext − ω×J·ω − D·ω, ω̇ being the central difference of
+    /// ω = W⁻¹(η)·η̇ along (η, η̇, η̈) (five-point stencil, step 1e-4): checks F, G and Gd
+    /// together. Tolerance 1e-12 N·m against torques of ~0.05 N·m (measured: ≤ 9e-14).
+    #[test]
+    fn euler_angle_accelerations_match_eulers_equations() {
+        let p = nominal::<Attitude>();
+        let model = Model::<Attitude>::new(p);
+        let j = inertia(&p);
+        let damping = Matrix3::from_diagonal(&Vector3::new(p[DX], p[DX + 1], p[DZ]));
+        let (tau, tau_ext) = ([0.03, -0.05, 0.02], [-0.01, 0.004, 0.015]);
+        let torque = Vector3::from(tau) + Vector3::from(tau_ext);
+        for y in [
+            [0.3, -0.2, 0.5, 0.7, -0.4, 1.1],
+            [-0.5, 0.6, -2.0, -1.2, 0.9, 0.3],
+            [2.8, 1.0, 1.0, 3.0, -2.0, 2.5],
+            [0.0; 6],
+        ] {
+            let dy = model.derivative(&y, &tau, &tau_ext);
+            let (eta, deta) = split(&y);
+            let dd = [dy[3], dy[4], dy[5]];
+            let rates_at = |s: f64| {
+                body_rates(
+                    std::array::from_fn(|i| eta[i] + s * deta[i] + 0.5 * s * s * dd[i]),
+                    std::array::from_fn(|i| deta[i] + s * dd[i]),
+                )
+            };
+            // Five-point central difference: error O(δ⁴).
+            let delta = 1e-4;
+            let w_dot = (8.0 * (rates_at(delta) - rates_at(-delta))
+                - (rates_at(2.0 * delta) - rates_at(-2.0 * delta)))
+                / (12.0 * delta);
+            let w = body_rates(eta, deta);
+            let want = torque - w.cross(&(j * w)) - damping * w;
+            let got = j * w_dot;
+            assert!((got - want).amax() < 1e-12, "at {y:?}: J·ω̇ {got} vs {want}");
+        }
+    }
+
+    /// Hand computation at η = 0, η̇ = (1, 0, 2) (W = I, ω = (1, 0, 2)), nominal parameters:
+    ///   J·ω = (0.008 − 2·0.0006, 0, 2·0.0125 − 0.0006) = (0.0068, 0, 0.0244)
+    ///   −ω×Jω − D·ω = (−0.004, 0.0108, −0.005);  Ẇ⁻¹·η̇ = (0, 2, 0)
+    ///   det = 0.008·0.0125 − 0.0006² = 9.964e-5
+    ///   F = (J⁻¹·(−0.004, 0.0108, −0.005)) − (0, 2, 0) = (−25/47, −28/41, −20/47)
+    ///   G = J⁻¹ = [[0.0125, 0, 0.0006], [0, 9.964e-5/0.0082, 0], [0.0006, 0, 0.008]] / det
+    #[test]
+    fn dynamics_match_hand_computation() {
+        let (mut f, mut g, mut gd) = ([0.0; 3], [0.0; 9], [0.0; 9]);
+        let x = [0.0, 0.0, 0.0, 1.0, 0.0, 2.0];
+        Attitude::dynamics(&nominal::<Attitude>(), &x, &mut f, &mut g, &mut gd);
+        let close = |got: f64, want: f64| (got - want).abs() <= 1e-12 * want.abs().max(1e-300);
+        for (got, want) in f.iter().zip([-25.0 / 47.0, -28.0 / 41.0, -20.0 / 47.0]) {
+            assert!(close(*got, want), "F {f:?}");
+        }
+        let det = 9.964e-5;
+        let want = [
+            0.0125 / det,
+            0.0,
+            0.0006 / det,
+            0.0,
+            1.0 / 0.0082,
+            0.0,
+            0.0006 / det,
+            0.0,
+            0.008 / det,
+        ];
+        for (k, (got, want)) in g.iter().zip(want).enumerate() {
+            assert!(close(*got, want), "G[{k}] = {got} vs {want}");
+        }
+        assert_eq!(g, gd);
+    }
+
+    /// The inertia tensor must be positive definite: Jxz² ≥ Jxx·Jzz is refused (either sign
+    /// of Jxz), with a message naming the variables and their prefix; a negative Jxz inside
+    /// the bound is fine.
+    #[test]
+    fn check_parameters_refuses_an_indefinite_inertia() {
+        let mut p = nominal::<Attitude>();
+        check_parameters::<Attitude>(&p, "").unwrap();
+        p[JXZ] = -0.0006;
+        check_parameters::<Attitude>(&p, "").unwrap();
+        for jxz in [0.011, -0.011] {
+            p[JXZ] = jxz;
+            let err = check_parameters::<Attitude>(&p, "").unwrap_err();
+            assert!(err.starts_with("Jxx·Jzz − Jxz² = -"), "{err}");
+            assert!(
+                err.ends_with("must be > 0 (a positive-definite inertia tensor)"),
+                "{err}"
+            );
+            let err = check_parameters::<Attitude>(&p, "model.").unwrap_err();
+            assert!(
+                err.starts_with("model.Jxx·model.Jzz − model.Jxz² = -"),
+                "{err}"
+            );
+        }
+        p[JXZ] = 0.0006;
+        p[JXX] = 0.0;
+        assert_eq!(
+            check_parameters::<Attitude>(&p, "").unwrap_err(),
+            "Jxx = 0 must be > 0"
+        );
+    }
+
+    /// The demo belief (bare airframe: inertias low, no Jxz, no damping) is accepted; a
+    /// negative factor is refused by name, and so is a factor that leaves the believed tensor
+    /// indefinite.
+    #[test]
+    fn believed_model_checks_factors_and_the_product() {
+        let p = nominal::<Attitude>();
+        let model = believed_model::<Attitude>(&p, &demo_factors::<Attitude>()).unwrap();
+        let belief = *model.params();
+        assert_eq!(belief[JXZ], 0.0);
+        assert_eq!(&belief[DX..=DZ], &[0.0; 3]);
+        assert!((belief[JXX] - 0.6 * 0.008).abs() < 1e-18);
+
+        let mut factors = demo_factors::<Attitude>();
+        factors[DZ] = -1.0;
+        assert_eq!(
+            believed_model::<Attitude>(&p, &factors).unwrap_err(),
+            "mismatch.Dz = -1 must be finite and >= 0"
+        );
+        // Jxx·0.001 = 8e-6: Jxx·Jzz = 1e-7 < Jxz² = 3.6e-7 with the plant's Jxz kept.
+        let mut factors = [1.0; 7];
+        factors[JXX] = 0.001;
+        let err = believed_model::<Attitude>(&p, &factors).unwrap_err();
+        assert!(
+            err.starts_with("model.Jxx·model.Jzz − model.Jxz² = -"),
+            "{err}"
+        );
+    }
+}
