@@ -10,6 +10,8 @@
 //!   median and spread over the repetitions; then the docs/design.md §10 targets, met or not.
 //! - B2, where a step's time goes: the criterion micro-benchmarks of `bench/benches/step.rs`.
 //! - B3, many scenarios: `orchestrator sweep` over N mismatch scenarios on 1 and on all cores.
+//! - B4, every environment: each shipped environment's demo scenario, the in-process floor
+//!   and the orchestrator with its two FMUs (no per-step output), µs per step side by side.
 //!
 //! Timing is reported, never asserted. `--quick` (used by the test suite) runs a short horizon
 //! with one repetition so the command cannot rot.
@@ -118,9 +120,19 @@ fn timed(cmd: &mut Command) -> Result<(f64, String)> {
     Ok((start.elapsed().as_secs_f64(), out))
 }
 
-/// The floor reports its own loop time (JSON `wall_s`).
+/// The floor reports its own loop time (JSON `wall_s`); the helicopter's demo by default.
 fn floor_wall(bin: &Path, steps: usize) -> Result<f64> {
-    let out = output(Command::new(bin).args(["--steps", &steps.to_string()]))?;
+    floor_wall_of(bin, "Helicopter", steps)
+}
+
+/// [`floor_wall`] of one environment's demo scenario.
+fn floor_wall_of(bin: &Path, environment: &str, steps: usize) -> Result<f64> {
+    let out = output(Command::new(bin).args([
+        "--steps",
+        &steps.to_string(),
+        "--environment",
+        environment,
+    ]))?;
     let v: serde_json::Value = serde_json::from_str(out.trim())
         .with_context(|| format!("floor printed {out:?}, expected one JSON line"))?;
     v["wall_s"].as_f64().context("floor JSON has no wall_s")
@@ -662,8 +674,27 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
         );
     }
 
+    let b4 = every_environment(&floor_bin, &orch_bin, &out_dir, stop_time, reps)?;
+    println!(
+        "\nB4 every environment, demo scenario, learning on ({stop_time} s, median of {reps})"
+    );
+    println!(
+        "{:<12} {:>16} {:>22} {:>9}",
+        "environment", "floor µs/step", "orchestrator µs/step", "× floor"
+    );
+    for row in &b4 {
+        println!(
+            "{:<12} {:>16.3} {:>22.3} {:>8.2}×",
+            row.environment,
+            row.floor_us,
+            row.orchestrator_us,
+            row.orchestrator_us / row.floor_us
+        );
+    }
+
     let json = serde_json::json!({
         "quick": quick,
+        "b4": b4.iter().map(|r| serde_json::json!({"environment": r.environment, "floor_us_per_step": r.floor_us, "orchestrator_us_per_step": r.orchestrator_us})).collect::<Vec<_>>(),
         "stop_time": stop_time,
         "b1": json_b1,
         "b2": b2.iter().map(|(n, us)| serde_json::json!({"name": n, "us": us})).collect::<Vec<_>>(),
@@ -677,6 +708,52 @@ pub fn bench(opts: &BenchOptions) -> Result<()> {
     std::fs::write(&path, serde_json::to_string_pretty(&json)?)?;
     println!("\nwritten {}", path.display());
     Ok(())
+}
+
+/// B4 for one environment: median µs per step of the floor and of the orchestrated run.
+struct EnvironmentRow {
+    environment: &'static str,
+    floor_us: f64,
+    orchestrator_us: f64,
+}
+
+/// B4: every shipped environment's demo, its floor and its orchestrated run (no per-step
+/// output: the co-simulation itself), each `reps` times, alternating.
+fn every_environment(
+    floor_bin: &Path,
+    orch_bin: &Path,
+    out_dir: &Path,
+    stop_time: f64,
+    reps: usize,
+) -> Result<Vec<EnvironmentRow>> {
+    let steps = (stop_time / 1e-3_f64).round() as usize;
+    let timing = out_dir.join("environment-timing.json");
+    let csv = out_dir.join("environment-final-row.csv");
+    let mut rows = Vec::new();
+    for (environment, system) in [
+        ("Helicopter", "systems/helicopter.ssd"),
+        ("Arm2", "systems/arm2.ssd"),
+        ("Attitude", "systems/attitude.ssd"),
+    ] {
+        let system = root().join(system);
+        let (mut floor, mut orchestrated) = (Vec::new(), Vec::new());
+        for _ in 0..reps {
+            floor.push(floor_wall_of(floor_bin, environment, steps)?);
+            output(
+                orchestrator_run(orch_bin, &system, stop_time, false, &csv)
+                    .arg("--timing-json")
+                    .arg(&timing),
+            )?;
+            orchestrated.push(loop_seconds(&timing, false)?);
+        }
+        let us = |walls: &[f64]| median(walls) / steps as f64 * 1e6;
+        rows.push(EnvironmentRow {
+            environment,
+            floor_us: us(&floor),
+            orchestrator_us: us(&orchestrated),
+        });
+    }
+    Ok(rows)
 }
 
 /// B3 for one number of jobs: the wall time of each repetition.

@@ -34,7 +34,8 @@ enum Cmd {
     /// Build the FMUs in release mode and package them into target/fmu/*.fmu.
     Fmu,
     /// The main job: package the FMUs, co-simulate the helicopter with learning on and off
-    /// (`orchestrator compare`), write results/ (CSVs, metrics.json, plots), print the metrics.
+    /// (`orchestrator compare`), write results/ (CSVs, metrics.json, plots), print the metrics;
+    /// then the same for the other environments into results/arm2/ and results/attitude/.
     Demo {
         /// Output folder.
         #[arg(long, default_value = "results")]
@@ -268,6 +269,15 @@ fn main() -> Result<()> {
                 .args(["run", "--release", "--quiet", "-p", "orchestrator", "--"])
                 .args(["compare", "systems/helicopter.ssd", "--out"])
                 .arg(&out))?;
+            // The other environments' demo scenarios, each in its own folder.
+            for env in ["arm2", "attitude"] {
+                run(cargo()
+                    .args(["run", "--release", "--quiet", "-p", "orchestrator", "--"])
+                    .arg("compare")
+                    .arg(format!("systems/{env}.ssd"))
+                    .arg("--out")
+                    .arg(out.join(env)))?;
+            }
         }
         Cmd::Ssp => {
             build_fmus()?;
