@@ -961,9 +961,10 @@ pub fn tally(
 /// The prefix of the controller's mismatch factors (docs/design.md §11: `mismatch.<p>`).
 pub const MISMATCH_PREFIX: &str = "mismatch.";
 
-/// The mismatch factors `controller` declares (its Real parameters `mismatch.*`, in declaration
-/// order) with their nominal values in `system`: the system file's binding, else the FMU's start
-/// value.
+/// The mismatch factors of `controller` a Monte Carlo varies, with their nominal values: those
+/// the system file binds, in its order (its scenario's mismatch; the rest stay at the FMU's
+/// value), or every Real parameter `mismatch.*` the controller declares, in declaration order
+/// and at its start value, when the system binds none.
 pub fn mismatch_factors(
     system: &LoadedSystem,
     controller: &str,
@@ -974,7 +975,7 @@ pub fn mismatch_factors(
             system.path.display()
         ))
     })?;
-    let factors: Vec<(String, f64)> = c
+    let declared: Vec<&str> = c
         .info
         .variables
         .iter()
@@ -983,8 +984,22 @@ pub fn mismatch_factors(
                 && v.base_type == BaseType::Real
                 && v.causality == fmi2::model_description::Causality::Parameter
         })
-        .filter_map(|v| match system.effective_value(&[], controller, &v.name) {
-            Some(Value::Real(x)) => Some((v.name.clone(), x)),
+        .map(|v| v.name.as_str())
+        .collect();
+    // The bound ones in the system file's order (the scenario's own listing), each once.
+    let mut names: Vec<&str> = Vec::new();
+    for b in &c.bindings {
+        if declared.contains(&b.name.as_str()) && !names.contains(&b.name.as_str()) {
+            names.push(&b.name);
+        }
+    }
+    if names.is_empty() {
+        names = declared;
+    }
+    let factors: Vec<(String, f64)> = names
+        .into_iter()
+        .filter_map(|name| match system.effective_value(&[], controller, name) {
+            Some(Value::Real(x)) => Some((name.to_string(), x)),
             _ => None,
         })
         .collect();

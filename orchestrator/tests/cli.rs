@@ -806,7 +806,7 @@ fn a_single_fmu_runs_alone_with_its_default_experiment() {
         "-p",
         "HelicopterPlant.Vy=-1.5",
         "-p",
-        "theta=0.1",
+        "theta_0=0.1",
         "-o",
         out.to_str().unwrap(),
     ]);
