@@ -17,6 +17,7 @@ use std::process::Command;
 mod bench;
 mod package;
 mod python;
+mod scaffold;
 mod setup;
 
 #[derive(Parser)]
@@ -32,13 +33,25 @@ struct Cli {
 #[derive(Subcommand)]
 enum Cmd {
     /// Build the FMUs in release mode and package them into target/fmu/*.fmu.
-    Fmu,
+    Fmu {
+        /// Only the FMUs of these packages (e.g. `pendulum-plant pendulum-controller`); every
+        /// FMU when none is given.
+        packages: Vec<String>,
+    },
     /// The main job: package the FMUs, co-simulate the helicopter with learning on and off
     /// (`orchestrator compare`), write results/ (CSVs, metrics.json, plots), print the metrics.
     Demo {
         /// Output folder.
         #[arg(long, default_value = "results")]
         out: PathBuf,
+    },
+    /// Write a new environment from the pendulum template (docs/new-environment.md):
+    /// environments/src/<snake>.rs, its two FMU crates in fmus/, systems/<snake>.ssd, and the
+    /// module in environments/src/lib.rs. Refuses a name that is not UpperCamelCase or that
+    /// clashes with what exists, writing nothing.
+    NewEnvironment {
+        /// UpperCamelCase type name (`Pendulum`, `CartPole`); the module is its snake_case.
+        name: String,
     },
     /// Pack target/ssp/helicopter.ssp: systems/helicopter.ssd with both FMUs inside.
     Ssp,
@@ -87,7 +100,13 @@ pub struct FmuCrate {
 /// `fmus/`, one per FMU), found with `cargo metadata`, sorted by model identifier.
 pub fn fmu_crates() -> Result<Vec<FmuCrate>> {
     let out = cargo()
-        .args(["metadata", "--no-deps", "--format-version", "1", "--offline"])
+        .args([
+            "metadata",
+            "--no-deps",
+            "--format-version",
+            "1",
+            "--offline",
+        ])
         .output()
         .context("cannot run cargo metadata")?;
     if !out.status.success() {
@@ -107,7 +126,11 @@ pub fn fmu_crates() -> Result<Vec<FmuCrate>> {
             .as_array()
             .into_iter()
             .flatten()
-            .find(|t| t["kind"].as_array().is_some_and(|k| k.iter().any(|k| k == "cdylib")))
+            .find(|t| {
+                t["kind"]
+                    .as_array()
+                    .is_some_and(|k| k.iter().any(|k| k == "cdylib"))
+            })
             .and_then(|t| t["name"].as_str())
             .with_context(|| format!("{package}: [package.metadata.fmu] but no cdylib target"))?
             .replace('-', "_");
@@ -162,7 +185,25 @@ pub fn cargo() -> Command {
 
 /// Build and package every FMU; returns the `.fmu` paths.
 pub fn build_fmus() -> Result<Vec<PathBuf>> {
-    let fmus = fmu_crates()?;
+    build_some_fmus(&[])
+}
+
+/// Build and package the FMUs of `packages` (every FMU when empty); returns the `.fmu` paths.
+pub fn build_some_fmus(packages: &[String]) -> Result<Vec<PathBuf>> {
+    let mut fmus = fmu_crates()?;
+    if let Some(unknown) = packages
+        .iter()
+        .find(|p| !fmus.iter().any(|f| &f.package == *p))
+    {
+        let known: Vec<&str> = fmus.iter().map(|f| f.package.as_str()).collect();
+        bail!(
+            "{unknown} is not an FMU crate (known: {})",
+            known.join(", ")
+        );
+    }
+    if !packages.is_empty() {
+        fmus.retain(|f| packages.contains(&f.package));
+    }
     let mut build = cargo();
     build.args(["build", "--release"]);
     for f in &fmus {
@@ -248,8 +289,8 @@ fn main() -> Result<()> {
     let probe = setup::Probe::from_env();
     let install = !setup::no_install();
     match cli.command {
-        Cmd::Fmu => {
-            build_fmus()?;
+        Cmd::Fmu { packages } => {
+            build_some_fmus(&packages)?;
         }
         Cmd::Demo { out } => {
             build_fmus()?;
@@ -259,6 +300,7 @@ fn main() -> Result<()> {
                 .args(["compare", "systems/helicopter.ssd", "--out"])
                 .arg(&out))?;
         }
+        Cmd::NewEnvironment { name } => scaffold::new_environment(&root(), &name)?,
         Cmd::Ssp => {
             build_fmus()?;
             let path = pack_ssp()?;

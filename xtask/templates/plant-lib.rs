@@ -1,0 +1,3 @@
+//! `{{Name}}Plant.fmu`: the [`environments::{{Name}}`] plant.
+
+fmi2::export_fmu!(fmu_plant::PlantFmu<environments::{{Name}}>);
