@@ -155,8 +155,15 @@ pub fn fmu_crates() -> Result<Vec<FmuCrate>> {
     Ok(fmus)
 }
 
-/// The workspace root (parent of this crate's manifest dir).
+/// Names another workspace to work on instead of this binary's own (the new-environment test
+/// runs the built xtask in a copy of the repository, without building xtask there again).
+pub const ROOT_VAR: &str = "XTASK_ROOT";
+
+/// The workspace root: `$XTASK_ROOT` if set, else the parent of this crate's manifest dir.
 pub fn root() -> PathBuf {
+    if let Some(dir) = std::env::var_os(ROOT_VAR) {
+        return PathBuf::from(dir);
+    }
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .parent()
         .expect("xtask lives inside the workspace")
