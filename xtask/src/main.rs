@@ -5,6 +5,9 @@
 //! (its `fmi2rsModelDescription`/`fmi2rsDocumentation` exports), so the XML always matches the
 //! code that ships.
 //!
+//! `cargo xtask new-environment <Name>` writes a working pendulum environment to edit into a
+//! new plant (docs/new-environment.md).
+//!
 //! `test` and `bench` first check what they need beyond a Rust toolchain (libclang, a Python
 //! with venv, valgrind, cargo-deny) and install what is missing when they can (`setup`), so
 //! that nothing fails halfway through a build for want of a system package.
