@@ -7,7 +7,9 @@
 //! the FMUs. The copy lives at a fixed place, `target/new-environment/repo` (its files keep their
 //! modification times, so cargo rebuilds only what the scaffold changed), with its own target
 //! directory `target/new-environment/target`: builds of the copy never touch the artefacts of
-//! the real workspace, whose tests may be running at the same time.
+//! the real workspace, whose tests may be running at the same time. The first run builds the
+//! copy's dependencies (minutes); later runs rebuild only what the scaffold changed (under a
+//! minute).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
