@@ -113,7 +113,7 @@ pub fn plan(root: &Path, names: &Names) -> Result<Vec<Planned>, String> {
         .map_err(|e| format!("cannot read {}: {e}", lib_path.display()))?;
     if exports(&lib).iter().any(|e| e == name || e == snake) {
         return Err(format!(
-            "environments already has a `{name}` or a `{snake}` (environments/src/lib.rs): \
+            "environments already declares `{name}` or `{snake}` (environments/src/lib.rs): \
              an existing environment or module; pick another name"
         ));
     }
@@ -463,10 +463,10 @@ mod tests {
         let ws = workspace();
         let root = ws.path();
         let err = refusal(root, "Arm2");
-        assert!(err.contains("already has a `Arm2`"), "{err}");
+        assert!(err.contains("already declares `Arm2`"), "{err}");
         // Modules and re-exports of the crate itself.
-        assert!(refusal(root, "Environment").contains("already has"));
-        assert!(refusal(root, "Quantity").contains("already has"));
+        assert!(refusal(root, "Environment").contains("already declares"));
+        assert!(refusal(root, "Quantity").contains("already declares"));
         // `Fmu` → crate `fmu-plant`, which exists at the root.
         let err = refusal(root, "Fmu");
         assert!(err.contains("fmu-plant already exists"), "{err}");
@@ -505,6 +505,6 @@ mod tests {
             lib.contains("pub mod cart_pole;\n") && lib.contains("pub use cart_pole::CartPole;\n")
         );
         // A second run finds its own files.
-        assert!(refusal(root, "CartPole").contains("already has a `CartPole`"));
+        assert!(refusal(root, "CartPole").contains("already declares `CartPole`"));
     }
 }
