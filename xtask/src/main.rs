@@ -5,6 +5,9 @@
 //! (its `fmi2rsModelDescription`/`fmi2rsDocumentation` exports), so the XML always matches the
 //! code that ships.
 //!
+//! `cargo xtask new-environment <Name>` writes a working pendulum environment to edit into a
+//! new plant (docs/new-environment.md).
+//!
 //! `test` and `bench` first check what they need beyond a Rust toolchain (libclang, a Python
 //! with venv, valgrind, cargo-deny) and install what is missing when they can (`setup`), so
 //! that nothing fails halfway through a build for want of a system package.
@@ -17,6 +20,7 @@ use std::process::Command;
 mod bench;
 mod package;
 mod python;
+mod scaffold;
 mod setup;
 
 #[derive(Parser)]
@@ -32,7 +36,11 @@ struct Cli {
 #[derive(Subcommand)]
 enum Cmd {
     /// Build the FMUs in release mode and package them into target/fmu/*.fmu.
-    Fmu,
+    Fmu {
+        /// Only the FMUs of these packages (e.g. `pendulum-plant pendulum-controller`); every
+        /// FMU when none is given.
+        packages: Vec<String>,
+    },
     /// The main job: package the FMUs, co-simulate the helicopter with learning on and off
     /// (`orchestrator compare`), write results/ (CSVs, metrics.json, plots), print the metrics;
     /// then the same for the other environments into results/arm2/ and results/attitude/.
@@ -40,6 +48,14 @@ enum Cmd {
         /// Output folder.
         #[arg(long, default_value = "results")]
         out: PathBuf,
+    },
+    /// Write a new environment from the pendulum template (docs/new-environment.md):
+    /// environments/src/<snake>.rs, its two FMU crates in fmus/, systems/<snake>.ssd, and the
+    /// module in environments/src/lib.rs. Refuses a name that is not UpperCamelCase or that
+    /// clashes with what exists, writing nothing.
+    NewEnvironment {
+        /// UpperCamelCase type name (`Pendulum`, `CartPole`); the module is its snake_case.
+        name: String,
     },
     /// Pack target/ssp/helicopter.ssp: systems/helicopter.ssd with both FMUs inside.
     Ssp,
@@ -143,8 +159,15 @@ pub fn fmu_crates() -> Result<Vec<FmuCrate>> {
     Ok(fmus)
 }
 
-/// The workspace root (parent of this crate's manifest dir).
+/// Names another workspace to work on instead of this binary's own (the new-environment test
+/// runs the built xtask in a copy of the repository, without building xtask there again).
+pub const ROOT_VAR: &str = "XTASK_ROOT";
+
+/// The workspace root: `$XTASK_ROOT` if set, else the parent of this crate's manifest dir.
 pub fn root() -> PathBuf {
+    if let Some(dir) = std::env::var_os(ROOT_VAR) {
+        return PathBuf::from(dir);
+    }
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .parent()
         .expect("xtask lives inside the workspace")
@@ -173,7 +196,25 @@ pub fn cargo() -> Command {
 
 /// Build and package every FMU; returns the `.fmu` paths.
 pub fn build_fmus() -> Result<Vec<PathBuf>> {
-    let fmus = fmu_crates()?;
+    build_some_fmus(&[])
+}
+
+/// Build and package the FMUs of `packages` (every FMU when empty); returns the `.fmu` paths.
+pub fn build_some_fmus(packages: &[String]) -> Result<Vec<PathBuf>> {
+    let mut fmus = fmu_crates()?;
+    if let Some(unknown) = packages
+        .iter()
+        .find(|p| !fmus.iter().any(|f| &f.package == *p))
+    {
+        let known: Vec<&str> = fmus.iter().map(|f| f.package.as_str()).collect();
+        bail!(
+            "{unknown} is not an FMU crate (known: {})",
+            known.join(", ")
+        );
+    }
+    if !packages.is_empty() {
+        fmus.retain(|f| packages.contains(&f.package));
+    }
     let mut build = cargo();
     build.args(["build", "--release"]);
     for f in &fmus {
@@ -259,8 +300,8 @@ fn main() -> Result<()> {
     let probe = setup::Probe::from_env();
     let install = !setup::no_install();
     match cli.command {
-        Cmd::Fmu => {
-            build_fmus()?;
+        Cmd::Fmu { packages } => {
+            build_some_fmus(&packages)?;
         }
         Cmd::Demo { out } => {
             build_fmus()?;
@@ -279,6 +320,7 @@ fn main() -> Result<()> {
                     .arg(out.join(env)))?;
             }
         }
+        Cmd::NewEnvironment { name } => scaffold::new_environment(&root(), &name)?,
         Cmd::Ssp => {
             build_fmus()?;
             let path = pack_ssp()?;
