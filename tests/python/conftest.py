@@ -26,8 +26,9 @@ if str(PYTHON_TESTS) not in sys.path:
 def pytest_configure(config):
     config.addinivalue_line(
         "markers",
-        "controller: needs target/fmu/LearningController.fmu (fails, never skips, while it is "
-        "missing); deselect with -m 'not controller' while the controller FMU is unfinished",
+        "controller: needs a controller FMU (target/fmu/LearningController.fmu or another "
+        "environment's <Env>LearningController.fmu; fails, never skips, while it is missing); "
+        "deselect with -m 'not controller' while a controller FMU is unfinished",
     )
 
 

@@ -14,9 +14,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import simulate_fmu
+from fmpy import read_model_description, simulate_fmu
 
-from conftest import run_captured
+import orchestrator_cli
+from conftest import _require_fmu, run_captured
+from systems import all_components, discover
 
 HERE = Path(__file__).resolve().parent
 STATE = ["theta", "psi", "dtheta", "dpsi"]
@@ -36,21 +38,32 @@ def run_libcosim(spec: dict) -> dict:
     return json.loads(lines[-1])
 
 
-@pytest.mark.parametrize("fixture", [
-    "plant_fmu",
-    pytest.param("controller_fmu", marks=pytest.mark.controller),
+def _real_outputs(fmu: Path) -> list[str]:
+    md = read_model_description(str(fmu))
+    return [v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+
+
+def _initial(component) -> list:
+    """The SSD's ParameterBindings of a component as libcosim_run initial values."""
+    return [[component.name, k, v] for k, v in component.bindings.items()]
+
+
+@pytest.mark.parametrize("component", [
+    pytest.param(c, id=c.model_identifier,
+                 marks=[pytest.mark.controller] if c.name == "controller" else [])
+    for c in all_components()
 ])
-def test_libcosim_loads_fmu(request, fixture):
-    """CosimLocalSlave loads the FMU (non-null pointer) and libcosim sees its variables and can
-    step it for a few steps."""
-    fmu = request.getfixturevalue(fixture)
-    name = "plant" if fixture == "plant_fmu" else "controller"
-    initial = [] if name == "plant" else [["controller", "network_file", "seed42_network.json"]]
-    observe = [["plant", v] for v in STATE] if name == "plant" else \
-        [["controller", "Vp"], ["controller", "Vy"]]
-    result = run_libcosim({"step": 0.001, "stop_time": 0.01, "slaves": {name: str(fmu)},
-                           "initial": initial, "observe": observe})
+def test_libcosim_loads_fmu(component):
+    """CosimLocalSlave loads the FMU (non-null pointer), libcosim sees its variables, sets the
+    SSD's bindings and steps it for ten steps; every output stays finite."""
+    fmu = _require_fmu(component.model_identifier)
+    outputs = _real_outputs(fmu)
+    assert outputs, f"{fmu.name} has no Real outputs"
+    result = run_libcosim({"step": 0.001, "stop_time": 0.01, "slaves": {component.name: str(fmu)},
+                           "initial": _initial(component),
+                           "observe": [[component.name, v] for v in outputs]})
     assert math.isclose(result["time"], 0.01, abs_tol=1e-12)
+    assert len(result["values"]) == len(outputs)
     for key, value in result["values"].items():
         assert math.isfinite(value), f"{key} = {value}"
 
@@ -78,23 +91,50 @@ def test_libcosim_plant_matches_fmpy(plant_fmu):
                                        f"vs fmpy {float(ref[v][-1])!r}"
 
 
+COUPLED_STOP = 5.0
+# libcosim's Jacobi equals ours up to its nanosecond clock (test_ssp_tools.py: ~1e-14 rad over
+# 2 s for the helicopter); 1e-9 leaves room for the longer run and the other plants.
+TOL_COUPLED = 1e-9
+
+
+@pytest.fixture(scope="module")
+def jacobi_dir(tmp_path_factory):
+    return tmp_path_factory.mktemp("libcosim_jacobi")
+
+
 @pytest.mark.controller
-def test_libcosim_coupled_plant_and_controller(plant_fmu, controller_fmu):
-    """Both FMUs connected in libcosim (a Jacobi-type master: the controller acts as a
-    sampled-data controller with one step of transport delay, docs/design.md §3): the run completes and
-    gives finite, bounded outputs that stay near the reference trajectory."""
-    connections = [["plant", v, "controller", v] for v in STATE] + \
-        [["controller", v, "plant", v] for v in ("Vp", "Vy")]
-    initial = [["controller", "network_file", "seed42_network.json"]]
-    observe = [["plant", v] for v in STATE] + \
-        [["controller", v] for v in ("Vp", "Vy", "theta_d", "psi_d")]
-    result = run_libcosim({"step": 0.001, "stop_time": 5.0,
-                           "slaves": {"plant": str(plant_fmu), "controller": str(controller_fmu)},
-                           "initial": initial, "connections": connections, "observe": observe})
+@pytest.mark.parametrize("system", [pytest.param(s, id=s.name) for s in discover()])
+def test_libcosim_coupled_system(system, orchestrator_bin, jacobi_dir):
+    """Both FMUs of systems/<env>.ssd connected in libcosim as the SSD connects them, with its
+    bindings (libcosim's master is Jacobi-type: the controller acts with one step of transport
+    delay, docs/design.md §3). At t = 5 s every observed value equals our orchestrator's
+    `--algorithm jacobi` run of the same SSD, and each position is inside its barrier kb."""
+    plant, controller = system.component("plant"), system.component("controller")
+    slaves = {c.name: str(_require_fmu(c.model_identifier)) for c in system.components}
+    observe = [["plant", v] for v in _real_outputs(plant.fmu)] + \
+        [["controller", v] for v in _real_outputs(controller.fmu)]
+    result = run_libcosim({"step": system.step, "stop_time": COUPLED_STOP, "slaves": slaves,
+                           "initial": _initial(plant) + _initial(controller),
+                           "connections": [list(c) for c in system.connections],
+                           "observe": observe})
     values = result["values"]
-    assert math.isclose(result["time"], 5.0, abs_tol=1e-9)
+    assert math.isclose(result["time"], COUPLED_STOP, abs_tol=1e-9)
     assert all(np.isfinite(list(values.values()))), values
-    assert abs(values["controller.Vp"]) <= 50 and abs(values["controller.Vy"]) <= 50
-    # Tracking stays within the barrier bounds kb = [0.5, 1.6] rad.
-    assert abs(values["plant.theta"] - values["controller.theta_d"]) < 0.5, values
-    assert abs(values["plant.psi"] - values["controller.psi_d"]) < 1.6, values
+
+    ours = orchestrator_cli.run(orchestrator_bin, system.ssd, jacobi_dir / f"{system.name}.csv",
+                                stop_time=COUPLED_STOP, step=system.step, algorithm="jacobi")
+    deviations = {k: abs(v - float(ours[k][-1])) for k, v in values.items()}
+    print(f"{system.name}: libcosim vs orchestrator jacobi at t = {COUPLED_STOP} s: "
+          f"max deviation {max(deviations.values()):.3e} ({max(deviations, key=deviations.get)})")
+    bad = {k: d for k, d in deviations.items() if not d <= TOL_COUPLED}
+    assert bad == {}, bad
+
+    md = read_model_description(str(controller.fmu))
+    start = {v.name: v.start for v in md.modelVariables}
+    positions = [v[len("controller."):-2] for v in values
+                 if v.startswith("controller.") and v.endswith("_d")]
+    assert positions, values
+    for i, p in enumerate(positions, start=1):
+        kb = float(start[f"kb[{i}]"])
+        err = abs(values[f"plant.{p}"] - values[f"controller.{p}_d"])
+        assert err < kb, f"{p}: |error| {err} ≥ kb {kb}"

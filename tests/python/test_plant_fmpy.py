@@ -18,7 +18,9 @@ from conftest import open_loop_binary, run_captured
 
 STATE = ["theta", "psi", "dtheta", "dpsi"]
 PARAMS = {"Dp": 0.02, "M": 1.1}
-INITIAL = {"theta": 0.1, "dpsi": -0.2}
+# The initial state is the parameters `<state>_0` (docs/design.md §11); the open_loop example
+# takes it as --theta, --dpsi.
+INITIAL = {"theta_0": 0.1, "dpsi_0": -0.2}
 VOLTAGES = {"Vp": 2.5, "Vy": -1.5}
 STEP, STOP = 0.001, 2.0
 
@@ -41,7 +43,10 @@ def test_model_description_of_plant(plant_fmu):
         assert by_name[name].causality == "input" and float(by_name[name].start) == 0.0
     for name in STATE:
         v = by_name[name]
-        assert (v.causality, v.initial, float(v.start)) == ("output", "exact", 0.0), name
+        # Calculated outputs (from `<state>_0`), so no start value.
+        assert (v.causality, v.initial, v.start) == ("output", None, None), name
+        v0 = by_name[f"{name}_0"]
+        assert (v0.causality, v0.variability, float(v0.start)) == ("parameter", "fixed", 0.0)
     nominal = {"Jp": 0.0215, "Jy": 0.0237, "Dp": 0.0171, "Dy": 0.232, "Kpp": 0.0015,
                "Kpy": 0.0021, "Kyp": -0.0027, "Kyy": 0.0014, "Lcm": 0.0071, "M": 1.075,
                "g": 9.81, "max_step": 0.001, "rtol": 1e-6, "atol": 1e-9}
@@ -50,8 +55,9 @@ def test_model_description_of_plant(plant_fmu):
         assert (v.causality, v.variability) == ("parameter", "fixed"), name
         assert float(v.start) == value, name
     assert by_name["max_internal_steps"].type == "Integer"
-    # No direct feedthrough: every output depends on no input.
+    # No direct feedthrough: every output depends on no input; the states are initial unknowns.
     assert [u.variable.name for u in md.outputs] == STATE
+    assert [u.variable.name for u in md.initialUnknowns] == STATE
     assert all(u.dependencies == [] for u in md.outputs)
     cs = md.coSimulation
     assert cs.canHandleVariableCommunicationStepSize and cs.canGetAndSetFMUstate
@@ -63,7 +69,8 @@ def test_plant_under_fmpy_matches_in_process_rust(plant_fmu):
     start_values = {**VOLTAGES, **PARAMS, **INITIAL}
     fmpy_result = simulate_fmu(str(plant_fmu), start_time=0.0, stop_time=STOP,
                                output_interval=STEP, start_values=start_values, output=STATE)
-    rust = open_loop_csv({**start_values, "step": STEP, "stop-time": STOP})
+    rust = open_loop_csv({**VOLTAGES, **PARAMS, **{k[:-2]: v for k, v in INITIAL.items()},
+                          "step": STEP, "stop-time": STOP})
 
     n = round(STOP / STEP)
     assert len(fmpy_result) == n + 1, len(fmpy_result)

@@ -1,4 +1,5 @@
-"""XML and packaging gates (docs/design.md §7): fmpy's validator (API and CLI) and fmutool's checker."""
+"""XML and packaging gates (docs/design.md §7): fmpy's validator (API and CLI) and fmutool's checker,
+on every FMU that a `systems/*.ssd` names (six today: a plant and a controller per environment)."""
 
 from __future__ import annotations
 
@@ -9,21 +10,22 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from conftest import run_captured, venv_tool
+from conftest import _require_fmu, run_captured, venv_tool
+from systems import all_components
 
 FMUS = [
-    pytest.param("plant_fmu", "HelicopterPlant", id="HelicopterPlant"),
-    pytest.param("controller_fmu", "LearningController", id="LearningController",
-                 marks=pytest.mark.controller),
+    pytest.param(c.model_identifier, id=c.model_identifier,
+                 marks=[pytest.mark.controller] if c.name == "controller" else [])
+    for c in all_components()
 ]
 
 # fmutool logs "LEVEL    | message"; anything at ERROR or above is a failed check.
 FMUTOOL_ERROR = re.compile(r"^\s*(ERROR|CRITICAL|FATAL)\b", re.IGNORECASE)
 
 
-@pytest.mark.parametrize("fixture,model_identifier", FMUS)
-def test_fmpy_validate_fmu_finds_no_problems(request, fixture, model_identifier):
-    fmu = request.getfixturevalue(fixture)
+@pytest.mark.parametrize("model_identifier", FMUS)
+def test_fmpy_validate_fmu_finds_no_problems(model_identifier):
+    fmu = _require_fmu(model_identifier)
     problems = validate_fmu(str(fmu))
     assert problems == [], f"fmpy.validation.validate_fmu({fmu.name}):\n" + "\n".join(problems)
     md = read_model_description(str(fmu), validate=True)
@@ -38,9 +40,9 @@ def test_fmpy_validate_fmu_finds_no_problems(request, fixture, model_identifier)
     assert "documentation/index.html" in names
 
 
-@pytest.mark.parametrize("fixture,model_identifier", FMUS)
-def test_fmpy_validate_cli_exits_zero(request, fixture, model_identifier):
-    fmu = request.getfixturevalue(fixture)
+@pytest.mark.parametrize("model_identifier", FMUS)
+def test_fmpy_validate_cli_exits_zero(model_identifier):
+    fmu = _require_fmu(model_identifier)
     proc = run_captured([venv_tool("fmpy"), "validate", fmu])
     out = proc.stdout + proc.stderr
     print(out)
@@ -48,9 +50,9 @@ def test_fmpy_validate_cli_exits_zero(request, fixture, model_identifier):
     assert "No problems found." in proc.stdout, out
 
 
-@pytest.mark.parametrize("fixture,model_identifier", FMUS)
-def test_fmutool_check_passes(request, fixture, model_identifier):
-    fmu = request.getfixturevalue(fixture)
+@pytest.mark.parametrize("model_identifier", FMUS)
+def test_fmutool_check_passes(model_identifier):
+    fmu = _require_fmu(model_identifier)
     proc = run_captured([venv_tool("fmutool"), "-input", fmu, "-check"])
     out = proc.stdout + proc.stderr
     print(out)
@@ -59,3 +61,14 @@ def test_fmutool_check_passes(request, fixture, model_identifier):
     assert errors == [], "fmutool reported errors:\n" + "\n".join(errors)
     # The checker really ran (and did not just print its banner).
     assert re.search(r"no semantic error", out, re.IGNORECASE), out
+
+
+def test_every_packaged_fmu_is_covered():
+    """No FMU in target/fmu/ escapes the gates: each is named by some systems/*.ssd."""
+    from conftest import FMU_DIR
+
+    packaged = sorted(p.stem for p in FMU_DIR.glob("*.fmu"))
+    covered = sorted(c.model_identifier for c in all_components())
+    print(f"packaged {packaged}, covered {covered}")
+    assert len(covered) >= 6, covered
+    assert set(packaged) <= set(covered), set(packaged) - set(covered)
