@@ -44,7 +44,7 @@ def test_model_description_of_plant(plant_fmu):
     for name in STATE:
         v = by_name[name]
         # Calculated outputs (from `<state>_0`), so no start value.
-        assert (v.causality, v.initial, v.start) == ("output", None, None), name
+        assert (v.causality, v.initial, v.start) == ("output", "calculated", None), name
         v0 = by_name[f"{name}_0"]
         assert (v0.causality, v0.variability, float(v0.start)) == ("parameter", "fixed", 0.0)
     nominal = {"Jp": 0.0215, "Jy": 0.0237, "Dp": 0.0171, "Dy": 0.232, "Kpp": 0.0015,
