@@ -53,7 +53,9 @@ fn plant_loads_and_steps_in_rust_fmi() {
     let md = import.model_description();
     assert_eq!(md.fmi_version, "2.0");
     assert_eq!(
-        md.co_simulation.as_ref().map(|cs| cs.model_identifier.as_str()),
+        md.co_simulation
+            .as_ref()
+            .map(|cs| cs.model_identifier.as_str()),
         Some("HelicopterPlant")
     );
     let state = ["theta", "psi", "dtheta", "dpsi"].map(|n| vr(&import, n));
@@ -64,10 +66,15 @@ fn plant_loads_and_steps_in_rust_fmi() {
         .expect("fmi2Instantiate");
     init(&mut inst);
     Common::exit_initialization_mode(&mut inst).expect("fmi2ExitInitializationMode");
-    assert_eq!(get(&mut inst, &state), vec![0.0; 4], "initial state = start values");
+    assert_eq!(
+        get(&mut inst, &state),
+        vec![0.0; 4],
+        "initial state = start values"
+    );
 
     let (vp, vy) = (2.5, -1.5);
-    inst.set_real(&inputs, &[vp, vy]).expect("fmi2SetReal(Vp, Vy)");
+    inst.set_real(&inputs, &[vp, vy])
+        .expect("fmi2SetReal(Vp, Vy)");
     let mut saved = None;
     let mut at_50 = Vec::new();
     for k in 0..100 {
@@ -85,7 +92,10 @@ fn plant_loads_and_steps_in_rust_fmi() {
     let (theta_est, psi_est) = linear_estimate(vp, vy, 0.1);
     println!("linear estimate: theta {theta_est:e}, psi {psi_est:e}");
     // The nose falls (gravity beats the pitch motor at 2.5 V) and the yaw turns negative.
-    assert!(x[0] < 0.0 && x[2] < 0.0 && x[1] < 0.0 && x[3] < 0.0, "{x:?}");
+    assert!(
+        x[0] < 0.0 && x[2] < 0.0 && x[1] < 0.0 && x[3] < 0.0,
+        "{x:?}"
+    );
     assert!(
         (x[0] - theta_est).abs() <= 2e-3 * theta_est.abs(),
         "theta(0.1) = {} vs estimate {theta_est}",
@@ -102,9 +112,7 @@ fn plant_loads_and_steps_in_rust_fmi() {
     let restored = inst
         .deserialize_fmu_state(&bytes)
         .expect("fmi2DeSerializeFMUstate");
-    inst.set_fmu_state(&restored)
-        .ok()
-        .expect("fmi2SetFMUstate");
+    inst.set_fmu_state(&restored).ok().expect("fmi2SetFMUstate");
     assert_eq!(get(&mut inst, &state), at_50);
     for k in 50..100 {
         inst.do_step(k as f64 * H, H, true).expect("fmi2DoStep");
@@ -161,17 +169,22 @@ fn controller_loads_and_steps_in_rust_fmi() {
     let mut inst = import
         .instantiate_cs("controller", false, false)
         .expect("fmi2Instantiate");
-    inst.set_string(&[network_file], &[CString::new("seed42_network.json").unwrap()])
-        .expect("fmi2SetString(network_file)");
+    inst.set_string(
+        &[network_file],
+        &[CString::new("seed42_network.json").unwrap()],
+    )
+    .expect("fmi2SetString(network_file)");
     for (name, value) in mismatch {
         inst.set_real(&[vr(&import, name)], &[value])
             .unwrap_or_else(|e| panic!("fmi2SetReal({name}): {e}"));
     }
     init(&mut inst);
-    inst.set_real(&state_in, &[0.0; 4]).expect("fmi2SetReal(state)");
+    inst.set_real(&state_in, &[0.0; 4])
+        .expect("fmi2SetReal(state)");
     Common::exit_initialization_mode(&mut inst).expect("fmi2ExitInitializationMode");
     let mut s = [CString::default()];
-    inst.get_string(&[network_file], &mut s).expect("fmi2GetString");
+    inst.get_string(&[network_file], &mut s)
+        .expect("fmi2GetString");
     assert_eq!(s[0].to_str().unwrap(), "seed42_network.json");
 
     let u0 = get(&mut inst, &out);
@@ -182,14 +195,25 @@ fn controller_loads_and_steps_in_rust_fmi() {
     assert!(u0.iter().chain(&u1).all(|v| v.is_finite()));
     assert_eq!(u0, u1);
     let (vp, vy) = reference_first_voltages();
-    assert!((u0[0] - vp).abs() <= 1e-9, "Vp(0) = {} vs reference {vp}", u0[0]);
-    assert!((u0[1] - vy).abs() <= 1e-9, "Vy(0) = {} vs reference {vy}", u0[1]);
+    assert!(
+        (u0[0] - vp).abs() <= 1e-9,
+        "Vp(0) = {} vs reference {vp}",
+        u0[0]
+    );
+    assert!(
+        (u0[1] - vy).abs() <= 1e-9,
+        "Vy(0) = {} vs reference {vy}",
+        u0[1]
+    );
 
     // A new sample (the state after the step) gives new, finite, bounded voltages.
     inst.set_real(&state_in, &[-5e-8, 7e-7, -1e-4, 1.4e-3])
         .expect("fmi2SetReal(state)");
     let u2 = get(&mut inst, &out);
-    assert!(u2.iter().all(|v| v.is_finite() && v.abs() <= 50.0), "{u2:?}");
+    assert!(
+        u2.iter().all(|v| v.is_finite() && v.abs() <= 50.0),
+        "{u2:?}"
+    );
     assert_ne!(u2, u1);
     inst.do_step(H, H, true).expect("fmi2DoStep");
     Common::terminate(&mut inst).ok();
