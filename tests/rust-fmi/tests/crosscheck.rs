@@ -69,7 +69,7 @@ fn plant_loads_and_steps_in_rust_fmi() {
     assert_eq!(
         get(&mut inst, &state),
         vec![0.0; 4],
-        "initial state = start values"
+        "initial state = the <state>_0 defaults (0)"
     );
 
     let (vp, vy) = (2.5, -1.5);
