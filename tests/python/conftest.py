@@ -85,11 +85,11 @@ _built_open_loop: Path | None = None
 
 
 def open_loop_binary() -> Path:
-    """Builds `fmu-plant/examples/open_loop.rs` in release (once per session) and returns the
+    """Builds `fmus/helicopter-plant/examples/open_loop.rs` in release (once per session) and returns the
     executable's path."""
     global _built_open_loop
     if _built_open_loop is None:
-        proc = run_captured(["cargo", "build", "--release", "--quiet", "-p", "fmu-plant",
+        proc = run_captured(["cargo", "build", "--release", "--quiet", "-p", "helicopter-plant",
                              "--example", "open_loop", "--message-format=json"], cwd=REPO_ROOT,
                             timeout=1800)
         if proc.returncode != 0:

@@ -1,6 +1,6 @@
 """The plant FMU under fmpy against the same model integrated in-process by Rust.
 
-`fmu-plant/examples/open_loop.rs` integrates the helicopter exactly as the FMU's `fmi2DoStep`
+`fmus/helicopter-plant/examples/open_loop.rs` integrates the helicopter exactly as the FMU's `fmi2DoStep`
 does (one `DormandPrince::<4>::integrate` per communication step, t_k = k·h), so the two agree to
 rounding: fmpy's communication step sizes are (k+1)·h − k·h, which differ from h by an ulp or so.
 """
@@ -18,8 +18,8 @@ from conftest import open_loop_binary, run_captured
 
 STATE = ["theta", "psi", "dtheta", "dpsi"]
 PARAMS = {"Dp": 0.02, "M": 1.1}
-# The initial state is the parameters `<state>_0` (docs/design.md §11); the open_loop example
-# takes it as --theta, --dpsi.
+# The initial state is the parameters `<state>_0` (docs/design.md §11), in the FMU and in the
+# open_loop example alike.
 INITIAL = {"theta_0": 0.1, "dpsi_0": -0.2}
 VOLTAGES = {"Vp": 2.5, "Vy": -1.5}
 STEP, STOP = 0.001, 2.0
@@ -69,8 +69,7 @@ def test_plant_under_fmpy_matches_in_process_rust(plant_fmu):
     start_values = {**VOLTAGES, **PARAMS, **INITIAL}
     fmpy_result = simulate_fmu(str(plant_fmu), start_time=0.0, stop_time=STOP,
                                output_interval=STEP, start_values=start_values, output=STATE)
-    rust = open_loop_csv({**VOLTAGES, **PARAMS, **{k[:-2]: v for k, v in INITIAL.items()},
-                          "step": STEP, "stop-time": STOP})
+    rust = open_loop_csv({**start_values, "step": STEP, "stop-time": STOP})
 
     n = round(STOP / STEP)
     assert len(fmpy_result) == n + 1, len(fmpy_result)

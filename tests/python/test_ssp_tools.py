@@ -235,7 +235,7 @@ def test_fmpy_simulate_ssp_vs_orchestrator_jacobi(fmpy_run, orch_jacobi_as_fmpy,
 
     # 4. The first step: our plant integrated [0, h] with u_0, fmpy's with 0. At x = 0 the input
     #    enters as G(0)·V with G = [[Kpp, Kpy]/β1, [Kyp, Kyy]/γ1], β1 = Jp + M·Lcm²,
-    #    γ1 = Jy + M·Lcm² (fmu-plant, dynamics/src/helicopter.rs), so after one step the rates
+    #    γ1 = Jy + M·Lcm² (environments/src/helicopter.rs), so after one step the rates
     #    differ by h·G(0)·u_0, to within the friction acting during that step (Dy/γ1·h/2 ≈ 0.5 %
     #    on the yaw rate).
     md = read_model_description(str(plant_fmu))
