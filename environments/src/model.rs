@@ -75,20 +75,31 @@ impl<E: Environment> Model<E> {
     /// If `u` or `d` has the wrong length.
     #[inline]
     pub fn derivative(&self, x: &E::State, u: &[f64], d: &[f64]) -> E::State {
-        let n = E::POSITIONS.len();
+        // Every length a constant of `E`: the slices below let the loops unroll without bounds
+        // checks (with the lengths read from the buffers, a helicopter step took about 1300
+        // instructions more).
+        let (n, m, nd) = (E::POSITIONS.len(), E::INPUTS.len(), E::DISTURBANCES.len());
         let b = &mut *self.buffers.borrow_mut();
+        let (f, g, gd) = (&mut b.f[..n], &mut b.g[..n * m], &mut b.gd[..n * nd]);
+        let (u, d) = (&u[..m], &d[..nd]);
         let xs = x.as_ref();
-        E::dynamics(&self.params, xs, &mut b.f, &mut b.g, &mut b.gd);
+        E::dynamics(&self.params, xs, f, g, gd);
         let mut dx = *x;
         let out = dx.as_mut();
-        out[..n].copy_from_slice(&xs[n..]);
-        let rows = b.f.iter().zip(b.g.chunks_exact(u.len().max(1)));
-        for (i, (fi, g_row)) in rows.enumerate() {
-            let gu: f64 = g_row.iter().zip(u).map(|(g, u)| g * u).sum();
-            let mut acc = fi + gu;
-            if !d.is_empty() {
-                let gd_row = &b.gd[i * d.len()..(i + 1) * d.len()];
-                acc += gd_row.iter().zip(d).map(|(g, d)| g * d).sum::<f64>();
+        out[..n].copy_from_slice(&xs[n..2 * n]);
+        for i in 0..n {
+            // (F + G·u) + Gd·d, each product sum in index order.
+            let mut gu = g[i * m] * u[0];
+            for j in 1..m {
+                gu += g[i * m + j] * u[j];
+            }
+            let mut acc = f[i] + gu;
+            if nd > 0 {
+                let mut gdd = gd[i * nd] * d[0];
+                for k in 1..nd {
+                    gdd += gd[i * nd + k] * d[k];
+                }
+                acc += gdd;
             }
             out[n + i] = acc;
         }
