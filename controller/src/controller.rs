@@ -232,7 +232,7 @@ struct Scratch {
 
 /// The learning controller of docs/design.md §3 for a control-affine model `M` with `n` positions and
 /// `m` inputs (dimensions from the model). `M` is the controller's *belief* of the plant (e.g.
-/// [`controller_model`](crate::mismatch::controller_model)), giving `Fc`, `Gc`.
+/// an environment's parameters times its mismatch factors), giving `Fc`, `Gc`.
 ///
 /// All buffers are allocated in [`LearningController::new`]; [`compute`](Self::compute),
 /// [`commit`](Self::commit), [`reset`](Self::reset) and [`restore_state`](Self::restore_state)
@@ -427,8 +427,8 @@ impl<M: ControlAffine> LearningController<M> {
     /// 1. Learn from the last interval, `h = t − t_{k−1}` (skipped at `k = 0`: `f̂_0 = 0`,
     ///    weights and `Hp` unchanged, `Ĵ = φ = ‖e‖ = 0`):
     ///    `e = (x2_k − x2_{k−1})/h − Fc(X_{k−1}) − Gc(X_{k−1})·u_{k−1} − f̂_{k−1}`, critic
-    ///    ([`critic_update`](crate::critic::critic_update) with `Hp` stored, `Hn = Hc(X_k)`, then `Hp ← Hn`), actor
-    ///    ([`actor_update`](crate::actor::actor_update) with `Ha = Ha(X_k)`), `f̂_k = clip(Waᵀ·Ha, ±fhat_max)` if learning
+    ///    ([`critic_update`] with `Hp` stored, `Hn = Hc(X_k)`, then `Hp ← Hn`), actor
+    ///    ([`actor_update`] with `Ha = Ha(X_k)`), `f̂_k = clip(Waᵀ·Ha, ±fhat_max)` if learning
     ///    is on, else 0.
     /// 2. Control law at `X_k`: [`backstepping`], then
     ///    [`BlfControl::control`] with `Fc(X_k)`, `Gc(X_k)`, `f̂_k`.

@@ -50,8 +50,8 @@ enum Cmd {
         out: PathBuf,
     },
     /// Write a new environment from the pendulum template (docs/new-environment.md):
-    /// environments/src/<snake>.rs, its two FMU crates in fmus/, systems/<snake>.ssd, and the
-    /// module in environments/src/lib.rs. Refuses a name that is not UpperCamelCase or that
+    /// `environments/src/<snake>.rs`, its two FMU crates in fmus/, `systems/<snake>.ssd`, and
+    /// the module in environments/src/lib.rs. Refuses a name that is not UpperCamelCase or that
     /// clashes with what exists, writing nothing.
     NewEnvironment {
         /// UpperCamelCase type name (`Pendulum`, `CartPole`); the module is its snake_case.

@@ -15,7 +15,7 @@ use orchestrator::system::{ExperimentSettings, LoadedSystem};
 struct Args {
     /// The system (.ssd, .ssp or .fmu).
     system: PathBuf,
-    /// Stop time [s].
+    /// Stop time (s).
     #[arg(long, default_value_t = 25.0)]
     stop_time: f64,
 }

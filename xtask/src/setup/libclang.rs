@@ -233,8 +233,8 @@ fn highest_version<'a>(candidates: &[&'a PathBuf]) -> Option<&'a PathBuf> {
 
 /// The version clang-sys reads from a file name, by its rule (the text after `libclang.so.`,
 /// or between `libclang-` and the last three characters), so that the same file wins:
-/// `libclang.so.1` → [1], `libclang-14.0.6.so` → [14, 0, 6], `libclang-14.so.14.0.6` →
-/// `14.so.14.` → [14, 0, 14, 0] (which beats the former, as in clang-sys).
+/// `libclang.so.1` → `[1]`, `libclang-14.0.6.so` → `[14, 0, 6]`, `libclang-14.so.14.0.6` →
+/// `14.so.14.` → `[14, 0, 14, 0]` (which beats the former, as in clang-sys).
 fn file_version(name: &OsStr) -> Vec<u32> {
     let name = name.to_string_lossy();
     let version = if let Some(v) = name.strip_prefix("libclang.so.") {
