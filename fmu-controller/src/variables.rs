@@ -4,9 +4,19 @@
 use super::ControllerFmu;
 use environments::environment::{Environment, state_names, state_units};
 use fmi2::slave::Variable;
+use learning_controller::ControllerConfig;
+use nalgebra::DVector;
 use std::borrow::Cow;
 
 type V<E> = Variable<ControllerFmu<E>>;
+/// Reads one vector of the configuration.
+type Field = fn(&ControllerConfig) -> &DVector<f64>;
+/// Writes one vector of the configuration.
+type FieldMut = fn(&mut ControllerConfig) -> &mut DVector<f64>;
+/// Reads one list of centre bounds of the configuration.
+type Boxes = fn(&ControllerConfig) -> &Vec<[f64; 2]>;
+/// Writes one list of centre bounds of the configuration.
+type BoxesMut = fn(&mut ControllerConfig) -> &mut Vec<[f64; 2]>;
 
 /// A Real parameter whose change rebuilds the controller.
 fn param<E: Environment>(
@@ -154,53 +164,42 @@ pub(crate) fn table<E: Environment>() -> Vec<V<E>> {
         )
         .describe("Apply the learned compensation f_hat (the networks learn either way)"),
     );
-    for (i, q) in pos.iter().enumerate() {
-        v.push(
-            param(
-                format!("K1[{}]", i + 1),
-                move |m: &ControllerFmu<E>| m.config.k1[i],
-                move |m, x| m.config.k1[i] = x,
+    // The per-position vectors of the configuration, one parameter per entry (`K1[1]`, …).
+    let vectors: [(&str, Field, FieldMut, &str); 4] = [
+        (
+            "K1",
+            |c| &c.k1,
+            |c| &mut c.k1,
+            "Backstepping gain on the {} position error z1",
+        ),
+        (
+            "K2",
+            |c| &c.k2,
+            |c| &mut c.k2,
+            "Backstepping gain on the {} velocity error z2",
+        ),
+        (
+            "kb",
+            |c| &c.kb,
+            |c| &mut c.kb,
+            "Barrier bound on the {} error",
+        ),
+        ("Qe", |c| &c.qe, |c| &mut c.qe, "Residual cost weight ({})"),
+    ];
+    for (name, get, get_mut, what) in vectors {
+        for (i, q) in pos.iter().enumerate() {
+            let var = param(
+                format!("{name}[{}]", i + 1),
+                move |m: &ControllerFmu<E>| get(&m.config)[i],
+                move |m, x| get_mut(&mut m.config)[i] = x,
             )
-            .unit("1/s")
-            .describe(format!(
-                "Backstepping gain on the {} position error z1",
-                q.description
-            )),
-        );
-    }
-    for (i, q) in pos.iter().enumerate() {
-        v.push(
-            param(
-                format!("K2[{}]", i + 1),
-                move |m: &ControllerFmu<E>| m.config.k2[i],
-                move |m, x| m.config.k2[i] = x,
-            )
-            .describe(format!(
-                "Backstepping gain on the {} velocity error z2",
-                q.description
-            )),
-        );
-    }
-    for (i, q) in pos.iter().enumerate() {
-        v.push(
-            param(
-                format!("kb[{}]", i + 1),
-                move |m: &ControllerFmu<E>| m.config.kb[i],
-                move |m, x| m.config.kb[i] = x,
-            )
-            .unit(q.unit)
-            .describe(format!("Barrier bound on the {} error", q.description)),
-        );
-    }
-    for (i, q) in pos.iter().enumerate() {
-        v.push(
-            param(
-                format!("Qe[{}]", i + 1),
-                move |m: &ControllerFmu<E>| m.config.qe[i],
-                move |m, x| m.config.qe[i] = x,
-            )
-            .describe(format!("Residual cost weight ({})", q.description)),
-        );
+            .describe(what.replace("{}", q.description));
+            v.push(match name {
+                "K1" => var.unit("1/s"),
+                "kb" => var.unit(q.unit),
+                _ => var,
+            });
+        }
     }
     macro_rules! scalar {
         ($name:literal, $field:ident, $desc:literal) => {
@@ -277,33 +276,26 @@ pub(crate) fn table<E: Environment>() -> Vec<V<E>> {
     // A centre box is set by its half-width about the environment's centre (0 for most
     // states; an arm's elbow box is centred on its operating point): both ends move.
     let defaults = E::controller();
+    let boxes: [(&str, Boxes, BoxesMut); 2] = [
+        ("critic", |c| &c.critic_bounds, |c| &mut c.critic_bounds),
+        ("actor", |c| &c.actor_bounds, |c| &mut c.actor_bounds),
+    ];
     for (k, (name, unit)) in names.iter().zip(&units).enumerate() {
-        let [lo, hi] = defaults.critic_bounds[k];
-        let centre = 0.5 * (lo + hi);
-        v.push(
-            param(
-                format!("critic_bound[{}]", k + 1),
-                move |m: &ControllerFmu<E>| m.config.critic_bounds[k][1] - centre,
-                move |m, x| m.config.critic_bounds[k] = [centre - x, centre + x],
-            )
-            .unit(unit.clone())
-            .describe(format!(
-                "Half-width of the critic centre box along {name} (centred on {centre})"
-            )),
-        );
-        let [lo, hi] = defaults.actor_bounds[k];
-        let centre = 0.5 * (lo + hi);
-        v.push(
-            param(
-                format!("actor_bound[{}]", k + 1),
-                move |m: &ControllerFmu<E>| m.config.actor_bounds[k][1] - centre,
-                move |m, x| m.config.actor_bounds[k] = [centre - x, centre + x],
-            )
-            .unit(unit.clone())
-            .describe(format!(
-                "Half-width of the actor centre box along {name} (centred on {centre})"
-            )),
-        );
+        for (network, get, get_mut) in boxes {
+            let [lo, hi] = get(&defaults)[k];
+            let centre = 0.5 * (lo + hi);
+            v.push(
+                param(
+                    format!("{network}_bound[{}]", k + 1),
+                    move |m: &ControllerFmu<E>| get(&m.config)[k][1] - centre,
+                    move |m, x| get_mut(&mut m.config)[k] = [centre - x, centre + x],
+                )
+                .unit(unit.clone())
+                .describe(format!(
+                    "Half-width of the {network} centre box along {name} (centred on {centre})"
+                )),
+            );
+        }
     }
 
     // The controller's model of the plant: beliefs, then mismatch factors.
